@@ -1,0 +1,44 @@
+"""The `gcs` command line: one sub-command per job, each implemented in `gcs.commands.<name>`."""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from collections.abc import Sequence
+
+from gcs.config_files import ConfigError
+
+# Sub-command name -> module in gcs.commands exposing `add_arguments(parser)` and `run(args) -> int`.
+COMMANDS = {
+    "sim": "Fly a headless simulation and write a flight log CSV and a tracking plot.",
+}
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="gcs", description="Mixed-reality ground control station for quadrotor swarms."
+    )
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    for name, help_text in COMMANDS.items():
+        module = importlib.import_module(f"gcs.commands.{name}")
+        command_parser = sub.add_parser(name, help=help_text, description=help_text)
+        module.add_arguments(command_parser)
+        command_parser.set_defaults(_module=module)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return int(args._module.run(args))
+    except ConfigError as error:
+        print(f"gcs {args.command}: {error}", file=sys.stderr)
+        return 2
+    except ValueError as error:
+        print(f"gcs {args.command}: error: {error}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())
