@@ -1,0 +1,96 @@
+"""The planner interface (DESIGN §4): world + agent states + goals -> per-agent references.
+
+Every planner keeps one reference trajectory per agent and is driven by two calls from
+the server's clock (or a headless runner):
+
+- `update(inputs)` at the planning rate (10 Hz in the server): replan where needed,
+  return per-agent statuses;
+- `sample(time_s)` at the control rate (50 Hz): the references of all N agents at once,
+  vectorized, as one `TrajectorySample` with arrays (N, ...).
+
+Agents the planner does not control (inactive: on the ground, in estop, link lost) are
+still passed in: their positions are obstacles for the others. Their reference is a hold
+at their current position.
+"""
+
+from __future__ import annotations
+
+import enum
+from abc import ABC, abstractmethod
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from gcs.types import TrajectorySample
+
+
+class PlanStatus(enum.IntEnum):
+    """Outcome of planning for one agent."""
+
+    IDLE = 0
+    """No goal, or not controlled by the planner: holding position."""
+    TRACKING = 1
+    """Following a valid plan towards its goal."""
+    REACHED = 2
+    """At its goal (within the planner's tolerance), holding there."""
+    NO_PATH = 3
+    """No collision-free path to the goal exists in what the agent knows: holding position."""
+    REJECTED = 4
+    """The goal itself is invalid (inside an obstacle, outside the geofence): holding position."""
+
+
+@dataclass(frozen=True, slots=True)
+class PlanningInput:
+    """What a planner sees at one planning tick; arrays have one row per agent.
+
+    Attributes:
+        time_s: current time [s] on the server's (or simulation's) clock.
+        position: [m; ENU], (N, 3).
+        velocity: [m/s; ENU], (N, 3).
+        yaw: [rad], (N,).
+        goal: goal position [m; ENU], (N, 3); NaN rows for agents without a goal.
+        active: (N,) bool, agents the planner should move.
+        radius: collision radius of each agent [m], (N,).
+        static: (N,) bool, agents to treat as static obstacles (e.g. link lost).
+    """
+
+    time_s: float
+    position: np.ndarray
+    velocity: np.ndarray
+    yaw: np.ndarray
+    goal: np.ndarray
+    active: np.ndarray
+    radius: np.ndarray
+    static: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
+
+    @property
+    def count(self) -> int:
+        return int(self.position.shape[0])
+
+
+@dataclass(frozen=True, slots=True)
+class PlanUpdate:
+    """Result of one `update`: statuses (N,) of PlanStatus values and a message per agent ('' when none)."""
+
+    status: np.ndarray
+    messages: tuple[str, ...]
+    replanned: np.ndarray
+    """(N,) bool: agents whose trajectory changed in this update."""
+
+
+class Planner(ABC):
+    """Base of all planners; subclasses are registered by name in `gcs.planning.registry`."""
+
+    name: str = ""
+
+    @abstractmethod
+    def update(self, inputs: PlanningInput) -> PlanUpdate:
+        """Replan where needed (goal changed, path invalidated, neighbours moved)."""
+
+    @abstractmethod
+    def sample(self, time_s: float) -> TrajectorySample:
+        """References of all agents at `time_s`, arrays (N, 3) and (N,)."""
+
+    def preview(self, agent: int, horizon_s: float = 5.0, points: int = 50) -> np.ndarray:
+        """The planned path of one agent from now on, (points, 3) [m], for drawing. Default: none."""
+        return np.zeros((0, 3))
