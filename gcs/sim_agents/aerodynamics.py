@@ -8,7 +8,11 @@ Per rotor i with speed w_i (all in the body FLU frame, rotor axis = body z):
     thrust loss, zero thrust at |V_par| = alpha);
   - rotor drag, Gestelt eq. 12: F_i = -k_drag w_i V_perp,i, applied at the rotor (so it also
     yaws the body through r_i x F_i);
-  - rolling moment, Gestelt eq. 13: M_i = -k_roll w_i V_perp,i (see ROLLING_MOMENT note);
+  - rolling moment, Gestelt eq. 13: M_i = -k_roll |w_i| V_perp,i. DESIGN §2 writes w_i^2, but
+    the Gazebo plugin that defines rollingMomentCoefficient (gazebo_motor_model.cpp,
+    "rolling_moment = -|w| * rolling_moment_coefficient * V_perp") is linear in w, and with the
+    shipped k_roll = 1e-6 the squared form gives ~1.6 N m per m/s per rotor on NUSwarm, ten
+    times its whole roll authority: we keep the plugin's form the coefficient was fitted for;
   - reaction torque tau_z = dir_i k_m k_t w_i^2 (the motor torque, not reduced by inflow, as in
     the plugin), and roll/pitch torques r_i x f_i e3, both through `VehicleParams.allocation`.
 """

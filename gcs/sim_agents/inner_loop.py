@@ -5,7 +5,8 @@ acceleration (`gcs.vehicle.InnerLoopConfig`; torque = J x angular acceleration):
   - collective thrust clipped to [min_thrust_fraction x max, max], tilt of the setpoint
     limited to max_tilt_rad (yaw kept);
   - attitude error from the quaternion, with roll/pitch (the thrust direction) prioritised
-    over yaw: the yaw part of the error is weighted by P_yaw / P_roll (PX4 AttitudeControl);
+    over yaw: the yaw part of the setpoint is weighted by P_yaw / P_roll_pitch and the yaw
+    gain raised to P_roll_pitch, so small yaw errors see P_yaw (PX4 v1.8 AttitudeControl);
   - body-rate setpoint = P x error + feed-forward, clipped to max_rates;
   - rate PID with the D term on the measured angular acceleration, an integral clamped to
     rate_integral_limit, frozen on axes the mixer saturated and reset while landed;
@@ -40,7 +41,9 @@ class InnerLoopParams:
         max_rates: [rad/s].
         max_tilt: [rad], (N,).
         min_thrust_fraction: [-], (N,).
-        yaw_weight: clip(P_yaw / P_roll, 0, 1), (N, 1).
+        yaw_weight: clip(P_yaw / P_roll_pitch, 0, 1), (N, 1), with P_roll_pitch the mean roll/pitch gain.
+        error_gain: (P_roll, P_pitch, P_roll_pitch) [1/s]: the gain applied to the yaw-weighted error,
+            so that a small pure yaw error still sees P_yaw (PX4 v1.8 AttitudeControl).
     """
 
     attitude_p: np.ndarray
@@ -52,11 +55,15 @@ class InnerLoopParams:
     max_tilt: np.ndarray
     min_thrust_fraction: np.ndarray
     yaw_weight: np.ndarray
+    error_gain: np.ndarray
 
     @staticmethod
     def from_configs(configs: Sequence[VehicleConfig]) -> InnerLoopParams:
         loops = [c.inner_loop for c in configs]
         attitude_p = np.array([c.attitude_p for c in loops], dtype=float)
+        roll_pitch_p = 0.5 * (attitude_p[:, 0:1] + attitude_p[:, 1:2])
+        error_gain = attitude_p.copy()
+        error_gain[:, 2:3] = roll_pitch_p
         return InnerLoopParams(
             attitude_p=attitude_p,
             rate_p=np.array([c.rate_p for c in loops], dtype=float),
@@ -66,7 +73,8 @@ class InnerLoopParams:
             max_rates=np.array([c.max_rates_rad_s for c in loops], dtype=float),
             max_tilt=np.array([c.max_tilt_rad for c in loops], dtype=float),
             min_thrust_fraction=np.array([c.min_thrust_fraction for c in loops], dtype=float),
-            yaw_weight=np.clip(attitude_p[:, 2:3] / attitude_p[:, 0:1], 0.0, 1.0),
+            yaw_weight=np.clip(attitude_p[:, 2:3] / roll_pitch_p, 0.0, 1.0),
+            error_gain=error_gain,
         )
 
 
@@ -140,12 +148,13 @@ def limit_tilt(quaternion: np.ndarray, max_tilt_rad: np.ndarray) -> np.ndarray:
 
 
 def attitude_rate_setpoint(
-    quaternion: np.ndarray, setpoint: np.ndarray, attitude_p: np.ndarray, yaw_weight: np.ndarray
+    quaternion: np.ndarray, setpoint: np.ndarray, error_gain: np.ndarray, yaw_weight: np.ndarray
 ) -> np.ndarray:
     """PX4 AttitudeControl::update: body-rate setpoint [rad/s; FLU] (N, 3) from the attitude error.
 
     The setpoint is first reduced to the rotation that only aligns the thrust axis, then the
-    yaw part is added back scaled by `yaw_weight` (N, 1), so tilt errors are corrected first.
+    yaw part is added back scaled by `yaw_weight` (N, 1), so tilt errors are corrected first;
+    the error (2 x imaginary part of the error quaternion) is multiplied by `error_gain` (N, 3).
     """
     current_z = _body_z(quaternion)
     desired_z = _body_z(setpoint)
@@ -164,7 +173,7 @@ def attitude_rate_setpoint(
     error = quat_multiply(_conjugate(quaternion), target)
     # 2 x imaginary part of the canonical error quaternion (sin(angle/2)-scaled axis).
     sign = np.where(error[:, :1] < 0.0, -2.0, 2.0)
-    return attitude_p * (sign * error[:, 1:])
+    return error_gain * (sign * error[:, 1:])
 
 
 def inner_loop_step(
@@ -202,7 +211,7 @@ def inner_loop_step(
         return _finish(thrust, direct, loop_state.rate_integral, body_rates, params)
     norm = np.sqrt(np.sum(command.quaternion * command.quaternion, axis=1))[:, None]
     setpoint = limit_tilt(command.quaternion / norm, gains.max_tilt)
-    rate_setpoint = attitude_rate_setpoint(quaternion, setpoint, gains.attitude_p, gains.yaw_weight)
+    rate_setpoint = attitude_rate_setpoint(quaternion, setpoint, gains.error_gain, gains.yaw_weight)
     rate_setpoint = np.clip(rate_setpoint + command.body_rates, -gains.max_rates, gains.max_rates)
     rate_error = rate_setpoint - body_rates
     angular_acceleration_measured = (body_rates - loop_state.previous_rates) / dt
