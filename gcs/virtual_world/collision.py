@@ -1,0 +1,219 @@
+"""Swarm collision checker: every agent against the virtual obstacles and against every other agent.
+
+Gestelt (DESIGN §5) flags every agent that enters an obstacle's inflated volume or another
+agent's safety radius; physical agents are tested against virtual obstacles and agents only.
+Agent-obstacle tests use the exact analytic distance of the World. Agent-agent tests are
+pairwise: a dense (N, N) computation for small swarms, a k-d tree broad phase
+(scipy.spatial.cKDTree) for large ones, with identical results.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from gcs.virtual_world.world import OBSTACLE_KINDS, World
+
+DENSE_PAIR_LIMIT = 64
+"""Swarms up to this size [agents] use the dense pairwise computation; larger ones the k-d tree."""
+_NEIGHBOURS_FOR_CLEARANCE = 8
+"""Nearest neighbours queried per agent for the clearance with unequal radii [-]."""
+
+
+@dataclass(frozen=True, slots=True)
+class CollisionEvent:
+    """One agent inside an obstacle's inflated volume, or one pair of agents closer than allowed.
+
+    Attributes:
+        kind: "obstacle" or "agent".
+        agent_id: id of the agent (for "agent" events the lower-index agent of the pair).
+        position_m: its position [m; ENU].
+        penetration_m: how far the allowed distance is violated [m], > 0.
+        time_s: time of the check [s].
+        other_agent_id: the other agent of an "agent" event, else None.
+        other_position_m: its position [m; ENU], else None.
+        obstacle_kind: for "obstacle" events, the kind of the nearest obstacle ("cylinder", ...).
+        obstacle_index: for "obstacle" events, its row in that kind's arrays.
+    """
+
+    kind: Literal["obstacle", "agent"]
+    agent_id: int
+    position_m: tuple[float, float, float]
+    penetration_m: float
+    time_s: float
+    other_agent_id: int | None = None
+    other_position_m: tuple[float, float, float] | None = None
+    obstacle_kind: str | None = None
+    obstacle_index: int | None = None
+
+
+@dataclass(frozen=True, slots=True)
+class SwarmCollisionReport:
+    """Result of one swarm check.
+
+    Attributes:
+        events: obstacle events in agent order, then agent-pair events ordered by (i, j).
+        obstacle_clearance_m: distance from each agent's sphere to the nearest inflated
+            obstacle [m], negative when colliding, shape (N,); +inf without obstacles.
+        agent_clearance_m: for each agent, min over the others of centre distance minus the
+            pair's allowed distance [m], negative when colliding, shape (N,); +inf for N = 1.
+        nearest_agent_index: index of the agent achieving agent_clearance_m, shape (N,); -1 for N = 1.
+    """
+
+    events: tuple[CollisionEvent, ...]
+    obstacle_clearance_m: np.ndarray
+    agent_clearance_m: np.ndarray
+    nearest_agent_index: np.ndarray
+
+    @property
+    def in_collision(self) -> np.ndarray:
+        """Agents in at least one collision, bool (N,)."""
+        return (self.obstacle_clearance_m < 0.0) | (self.agent_clearance_m < 0.0)
+
+
+def _vector(values: np.ndarray) -> tuple[float, float, float]:
+    return float(values[0]), float(values[1]), float(values[2])
+
+
+def _pair_threshold(radii: np.ndarray, i: np.ndarray, j: np.ndarray, safety_distance_m: float | None) -> np.ndarray:
+    if safety_distance_m is not None:
+        return np.full(i.shape, float(safety_distance_m))
+    return radii[i] + radii[j]
+
+
+def _colliding_pairs(
+    positions: np.ndarray, radii: np.ndarray, safety_distance_m: float | None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Pairs (i < j) closer than their allowed distance: (i, j, distance), sorted by (i, j)."""
+    n = positions.shape[0]
+    reach = float(safety_distance_m) if safety_distance_m is not None else 2.0 * float(radii.max())
+    if n <= DENSE_PAIR_LIMIT:
+        i, j = np.triu_indices(n, k=1)
+    else:
+        pairs = cKDTree(positions).query_pairs(reach, output_type="ndarray")
+        i, j = np.sort(pairs, axis=1).T if pairs.size else (np.zeros(0, np.int64), np.zeros(0, np.int64))
+    distance = np.linalg.norm(positions[i] - positions[j], axis=1)
+    hit = distance < _pair_threshold(radii, i, j, safety_distance_m)
+    i, j, distance = i[hit], j[hit], distance[hit]
+    order = np.lexsort((j, i))
+    return i[order], j[order], distance[order]
+
+
+def _dense_clearance(
+    positions: np.ndarray, radii: np.ndarray, rows: np.ndarray, safety_distance_m: float | None
+) -> tuple[np.ndarray, np.ndarray]:
+    """Exact agent clearance of agents `rows` against all others, (R,), (R,)."""
+    distance = np.linalg.norm(positions[rows, None, :] - positions[None, :, :], axis=-1)
+    if safety_distance_m is not None:
+        clearance = distance - safety_distance_m
+    else:
+        clearance = distance - radii[rows, None] - radii[None, :]
+    clearance[np.arange(rows.size), rows] = np.inf
+    nearest = np.argmin(clearance, axis=1)
+    return clearance[np.arange(rows.size), nearest], nearest
+
+
+def _agent_clearance(
+    positions: np.ndarray, radii: np.ndarray, safety_distance_m: float | None
+) -> tuple[np.ndarray, np.ndarray]:
+    """Exact min over j != i of (|p_i - p_j| - allowed_ij) and its argmin, for every agent."""
+    n = positions.shape[0]
+    if n == 1:
+        return np.array([np.inf]), np.array([-1])
+    if n <= DENSE_PAIR_LIMIT:
+        return _dense_clearance(positions, radii, np.arange(n), safety_distance_m)
+    uniform = safety_distance_m is not None or np.all(radii == radii[0])
+    k = 2 if uniform else min(n, _NEIGHBOURS_FOR_CLEARANCE + 1)
+    distance, index = cKDTree(positions).query(positions, k=k)
+    distance, index = distance[:, 1:], index[:, 1:]  # drop each agent itself
+    if safety_distance_m is not None:
+        allowed = np.full(distance.shape, float(safety_distance_m))
+    else:
+        allowed = radii[:, None] + radii[index]
+    clearance = distance - allowed
+    best = np.argmin(clearance, axis=1)
+    rows = np.arange(n)
+    result, nearest = clearance[rows, best], index[rows, best]
+    if not uniform:
+        # Agents beyond the k-th neighbour are at least distance[:, -1] away, so their clearance is
+        # at least distance[:, -1] - r_i - r_max; where that could beat the best found, redo densely.
+        unproven = np.flatnonzero(distance[:, -1] - radii - radii.max() < result)
+        if unproven.size:
+            result[unproven], nearest[unproven] = _dense_clearance(positions, radii, unproven, safety_distance_m)
+    return result, nearest
+
+
+def check_swarm_collisions(
+    world: World,
+    positions_m: np.ndarray,
+    radii_m: np.ndarray | float,
+    *,
+    agent_ids: np.ndarray | None = None,
+    safety_distance_m: float | None = None,
+    obstacle_inflation_m: float = 0.0,
+    time_s: float = 0.0,
+) -> SwarmCollisionReport:
+    """Check all N agents at once against the world's obstacles and each other.
+
+    Args:
+        world: the virtual world (exact analytic distances).
+        positions_m: agent positions [m; ENU], shape (N, 3).
+        radii_m: each agent's collision radius [m] (VehicleConfig.collision_radius_m), shape (N,) or scalar.
+        agent_ids: ids reported in events, shape (N,) int; default 0..N-1.
+        safety_distance_m: centre-to-centre distance two agents must keep [m]; None: the sum
+            of their radii.
+        obstacle_inflation_m: extra margin around every obstacle [m].
+        time_s: time stamp copied into the events [s].
+
+    Returns:
+        The events and the clearance arrays.
+    """
+    positions = np.asarray(positions_m, dtype=float)
+    if positions.ndim != 2 or positions.shape[1] != 3 or positions.shape[0] == 0:
+        raise ValueError(f"positions_m must have shape (N, 3) with N >= 1, got {positions.shape}")
+    n = positions.shape[0]
+    radii = np.broadcast_to(np.asarray(radii_m, dtype=float), (n,)).copy()
+    if np.any(radii < 0.0) or not np.all(np.isfinite(radii)):
+        raise ValueError("radii_m must be finite and >= 0")
+    ids = np.arange(n) if agent_ids is None else np.asarray(agent_ids, dtype=np.int64).reshape(n)
+
+    nearest = world.nearest_obstacle(positions)
+    obstacle_clearance = nearest.distance_m - radii - obstacle_inflation_m
+    events = [
+        CollisionEvent(
+            kind="obstacle",
+            agent_id=int(ids[a]),
+            position_m=_vector(positions[a]),
+            penetration_m=float(-obstacle_clearance[a]),
+            time_s=float(time_s),
+            obstacle_kind=OBSTACLE_KINDS[int(nearest.kind[a])],
+            obstacle_index=int(nearest.index[a]),
+        )
+        for a in np.flatnonzero(obstacle_clearance < 0.0)
+    ]
+
+    agent_clearance, nearest_agent = _agent_clearance(positions, radii, safety_distance_m)
+    if n > 1:
+        i, j, distance = _colliding_pairs(positions, radii, safety_distance_m)
+        penetration = _pair_threshold(radii, i, j, safety_distance_m) - distance
+        events += [
+            CollisionEvent(
+                kind="agent",
+                agent_id=int(ids[a]),
+                position_m=_vector(positions[a]),
+                penetration_m=float(depth),
+                time_s=float(time_s),
+                other_agent_id=int(ids[b]),
+                other_position_m=_vector(positions[b]),
+            )
+            for a, b, depth in zip(i, j, penetration, strict=True)
+        ]
+    return SwarmCollisionReport(
+        events=tuple(events),
+        obstacle_clearance_m=obstacle_clearance,
+        agent_clearance_m=agent_clearance,
+        nearest_agent_index=np.asarray(nearest_agent, dtype=np.int64),
+    )
