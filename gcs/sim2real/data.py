@@ -1,0 +1,274 @@
+"""Flight logs -> arrays the gap analysis works on (pure: takes FlightLog objects, no file I/O).
+
+`prepare_flight` checks a log for likely unit mistakes (raising `FlightLogError` naming the
+file and column), puts it on a uniform time grid, estimates velocity and the matched-filtered
+acceleration from the positions, and computes the nominal thrust the vehicle actually
+produces for the logged command (its own motor lag when a vehicle config is given).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from gcs.flightlog import FlightLog, FlightLogError
+from gcs.geometry import quat_normalize, quat_to_rotation
+from gcs.sim2real.signals import DerivativeFilter, correlate_at, correlate_valid, derivative_filter, position_noise_std
+from gcs.types import GRAVITY_M_S2
+from gcs.vehicle import ROTOR_COUNT, VehicleConfig
+
+DEFAULT_WINDOW_S = 0.25
+"""Savitzky-Golay window [s]: ~0.02 m/s^2 acceleration noise for 1 mm mocap noise at 100 Hz."""
+DEFAULT_EVAL_RATE_HZ = 20.0
+"""Rate [Hz] at which filtered signals are compared (the filter passes little above ~6 Hz)."""
+AIRBORNE_MIN_HEIGHT_M = 0.03
+"""Samples whose filter window touches a height below this are ground contact, not flight."""
+_GRID_JITTER_TOLERANCE = 0.01
+_HOVER_THRUST_RATIO_RANGE = (0.6, 1.6)
+_MAX_PLAUSIBLE_ACCELERATION_M_S2 = 60.0
+_MIN_UPRIGHT_COSINE = 0.3
+
+
+@dataclass(frozen=True)
+class NominalModel:
+    """What the simulator already models, beyond a = R e3 T/m - g e3.
+
+    Attributes:
+        motor_constant: k_t [N s^2/rad^2] (0: no motor model, thrust = command).
+        time_constant_up_s, time_constant_down_s: rotor-speed lag [s].
+        rotor_drag_coefficient: k_drag per rotor [N s^2/(m rad)] (0: none).
+        max_rotor_speed: [rad/s] (commands saturate).
+    """
+
+    motor_constant: float = 0.0
+    time_constant_up_s: float = 0.0
+    time_constant_down_s: float = 0.0
+    rotor_drag_coefficient: float = 0.0
+    max_rotor_speed: float = math.inf
+    zero_thrust_airspeed_m_s: float = math.inf
+    """alpha of the plugin's axial-inflow thrust loss, thrust x (1 - |v_z body| / alpha) (inf: none)."""
+
+    @staticmethod
+    def from_vehicle(vehicle: VehicleConfig | None) -> NominalModel:
+        if vehicle is None:
+            return NominalModel()
+        rotor = vehicle.rotor
+        return NominalModel(
+            motor_constant=rotor.motor_constant,
+            time_constant_up_s=rotor.time_constant_up_s,
+            time_constant_down_s=rotor.time_constant_down_s,
+            rotor_drag_coefficient=rotor.rotor_drag_coefficient,
+            max_rotor_speed=rotor.max_rot_velocity_rad_s,
+            zero_thrust_airspeed_m_s=rotor.zero_thrust_airspeed_m_s,
+        )
+
+
+@dataclass(frozen=True)
+class FlightData:
+    """One agent's flight on a uniform grid. Shapes: T samples, M evaluation points, K neighbours.
+
+    Attributes:
+        name: source file (for messages).
+        t: time from the start of the log [s], (T,).
+        dt: sample period [s].
+        position: measured [m; ENU], (T, 3).
+        velocity: estimated [m/s; ENU], (T, 3).
+        rotation: measured attitude body->world, (T, 3, 3).
+        thrust: nominal applied thrust [N] (command through the nominal motor model, as a
+            smooth sampled signal), (T,).
+        thrust_command: logged command [N], (T,).
+        nominal_drag_1_s: nominal linear rotor drag coefficient per sample [1/s], (T,).
+        inflow_factor: nominal axial-inflow thrust factor 1 - |v_z body| / alpha, (T,).
+        mass: [kg].
+        height: above the ground plane [m], (T,).
+        neighbours: other agents' positions [m; ENU] on this grid, (K, T, 3).
+        index: evaluation sample indices (M,), decimated, inside the filter window, airborne.
+        measured: matched-filtered measured acceleration at `index` [m/s^2], (M, 3).
+        filter: the derivative filter used.
+        noise_position_m: estimated mocap noise std [m].
+        noise_acceleration_m_s2: its std after the SG second derivative [m/s^2] per axis.
+    """
+
+    name: str
+    t: np.ndarray
+    dt: float
+    position: np.ndarray
+    velocity: np.ndarray
+    rotation: np.ndarray
+    thrust: np.ndarray
+    thrust_command: np.ndarray
+    nominal_drag_1_s: np.ndarray
+    inflow_factor: np.ndarray
+    mass: float
+    height: np.ndarray
+    neighbours: np.ndarray
+    index: np.ndarray
+    measured: np.ndarray
+    filter: DerivativeFilter
+    noise_position_m: float
+    noise_acceleration_m_s2: float
+
+    def filtered(self, signal: np.ndarray) -> np.ndarray:
+        """A model acceleration signal (T, ...) through the matched kernel, at `index` -> (M, ...)."""
+        return correlate_at(signal, self.filter.matched_second, self.index)
+
+
+def prepare_flight(
+    log: FlightLog,
+    *,
+    neighbours: Sequence[FlightLog] = (),
+    nominal: NominalModel | None = None,
+    window_s: float = DEFAULT_WINDOW_S,
+    eval_rate_hz: float = DEFAULT_EVAL_RATE_HZ,
+    ground_z_m: float = 0.0,
+) -> FlightData:
+    """Check a log, resample it to a uniform grid and estimate its accelerations (see module doc)."""
+    nominal = nominal or NominalModel()
+    name = log.source or "<flight log>"
+    t, position, quaternion, thrust_command, velocity_logged = _uniform(log)
+    dt = float(t[1] - t[0])
+    filt = derivative_filter(window_s, dt)
+    if t.shape[0] < filt.window + 2:
+        raise FlightLogError(f"{name}: {t.shape[0]} samples; the analysis needs at least {filt.window + 2}")
+    rotation = quat_to_rotation(quat_normalize(quaternion))
+    velocity = correlate_valid(position, filt.first)
+    if velocity_logged is not None:
+        velocity = correlate_valid(velocity_logged, filt.smooth)
+    velocity = _fill_edges(velocity, filt.half)
+    acceleration_all = correlate_valid(position, filt.second)
+    height = position[:, 2] - ground_z_m
+    _check_units(name, log.mass, position, rotation, thrust_command, velocity, acceleration_all, filt.half)
+
+    step = max(round(1.0 / (eval_rate_hz * dt)), 1)
+    candidates = np.arange(filt.window, t.shape[0] - filt.window, step)
+    grounded = height < AIRBORNE_MIN_HEIGHT_M
+    near_ground = correlate_valid(grounded.astype(float)[:, None], np.ones(filt.window))[:, 0] > 0
+    index = candidates[~near_ground[candidates]]
+    if index.size < 10:
+        raise FlightLogError(f"{name}: column 'pz': fewer than 10 airborne samples (is the vehicle flying?)")
+
+    thrust = nominal_thrust(thrust_command, dt, nominal)
+    hover_speed = np.sqrt(np.maximum(thrust, 0.0) / (ROTOR_COUNT * nominal.motor_constant)) if (
+        nominal.motor_constant > 0
+    ) else np.zeros_like(thrust)
+    drag = ROTOR_COUNT * nominal.rotor_drag_coefficient * hover_speed / log.mass
+    axial_speed = np.abs(np.einsum("ti,ti->t", rotation[:, :, 2], velocity))
+    inflow = np.clip(1.0 - axial_speed / nominal.zero_thrust_airspeed_m_s, 0.0, 1.0)
+    others = (
+        np.stack([np.stack([np.interp(t, o.t - log.t[0], o.position[:, i]) for i in range(3)], 1) for o in neighbours])
+        if neighbours
+        else np.zeros((0, t.shape[0], 3))
+    )
+    return FlightData(
+        name=name,
+        t=t,
+        dt=dt,
+        position=position,
+        velocity=velocity,
+        rotation=rotation,
+        thrust=thrust,
+        thrust_command=thrust_command,
+        nominal_drag_1_s=drag,
+        inflow_factor=inflow,
+        mass=log.mass,
+        height=height,
+        neighbours=others,
+        index=index,
+        measured=acceleration_all[index],
+        filter=filt,
+        noise_position_m=position_noise_std(position),
+        noise_acceleration_m_s2=position_noise_std(position) * float(np.linalg.norm(filt.second)),
+    )
+
+
+def nominal_thrust(command: np.ndarray, dt: float, nominal: NominalModel) -> np.ndarray:
+    """Applied collective thrust [N] at the sample instants for a command (T,) held over each sample.
+
+    Without a motor model the zero-order-held command, seen as a smooth signal, sits half a
+    sample late: its sampled equivalent is the mean of consecutive commands. With one, the
+    rotor speed follows the commanded speed with the spin-up/spin-down lag (exact for a held
+    command). That recursion is sequential; it runs once per flight, outside any search loop.
+    """
+    if nominal.motor_constant <= 0 or nominal.time_constant_up_s <= 0:
+        held = np.empty_like(command)
+        held[0] = command[0]
+        held[1:] = 0.5 * (command[1:] + command[:-1])
+        return held
+    per_rotor = ROTOR_COUNT * nominal.motor_constant
+    speed_command = np.minimum(np.sqrt(np.maximum(command, 0.0) / per_rotor), nominal.max_rotor_speed)
+    decay_up = math.exp(-dt / nominal.time_constant_up_s)
+    decay_down = math.exp(-dt / nominal.time_constant_down_s)
+    speeds = np.empty_like(speed_command)
+    speed = float(speed_command[0])
+    for k, target in enumerate(speed_command.tolist()):
+        speeds[k] = speed
+        speed = target + (speed - target) * (decay_up if target > speed else decay_down)
+    return per_rotor * speeds**2
+
+
+def _uniform(log: FlightLog) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray | None]:
+    """Time from the start, positions, quaternions, thrust and velocities on a uniform grid."""
+    t = log.t - log.t[0]
+    steps = np.diff(t)
+    dt = float(np.median(steps))
+    grid: np.ndarray
+    if np.max(np.abs(steps - dt)) <= _GRID_JITTER_TOLERANCE * dt:
+        grid = np.arange(t.shape[0]) * dt
+        return grid, log.position, log.quaternion, log.thrust, log.velocity
+    # Real logs (PX4 topics, mocap over Wi-Fi) jitter: interpolate onto the median period.
+    grid = np.arange(int(t[-1] / dt) + 1) * dt
+
+    def interp(values: np.ndarray) -> np.ndarray:
+        return np.stack([np.interp(grid, t, values[:, i]) for i in range(values.shape[1])], axis=1)
+
+    previous = np.searchsorted(t, grid, side="right") - 1  # the command in force (zero-order hold)
+    velocity = None if log.velocity is None else interp(log.velocity)
+    return grid, interp(log.position), quat_normalize(interp(log.quaternion)), log.thrust[previous], velocity
+
+
+def _fill_edges(values: np.ndarray, half: int) -> np.ndarray:
+    out = values.copy()
+    out[:half] = values[half]
+    out[values.shape[0] - half :] = values[values.shape[0] - half - 1]
+    return out
+
+
+def _check_units(
+    name: str,
+    mass: float,
+    position: np.ndarray,
+    rotation: np.ndarray,
+    thrust: np.ndarray,
+    velocity: np.ndarray,
+    acceleration: np.ndarray,
+    half: int,
+) -> None:
+    """Raise FlightLogError for the usual unit and convention mistakes, naming the column."""
+    inner = acceleration[half : acceleration.shape[0] - half]
+    typical_acceleration = float(np.median(np.linalg.norm(inner, axis=1)))
+    if typical_acceleration > _MAX_PLAUSIBLE_ACCELERATION_M_S2:
+        raise FlightLogError(
+            f"{name}: columns 'px,py,pz' imply a median acceleration of {typical_acceleration:.0f} m/s^2; "
+            "positions must be metres (millimetres by mistake?)"
+        )
+    upright = float(np.median(rotation[:, 2, 2]))
+    if upright < _MIN_UPRIGHT_COSINE:
+        raise FlightLogError(
+            f"{name}: columns 'qw,qx,qy,qz' put the body z axis {math.degrees(math.acos(max(-1, upright))):.0f} deg "
+            "from vertical for most of the flight; expected scalar-first (w, x, y, z) body(FLU)->world "
+            "(xyzw order or NED/FRD by mistake?)"
+        )
+    speed = np.linalg.norm(velocity, axis=1)
+    hover = (speed < 0.3) & (np.linalg.norm(np.nan_to_num(acceleration), axis=1) < 0.5) & (position[:, 2] > 0.1)
+    if np.count_nonzero(hover) >= 20:
+        ratio = float(np.median(thrust[hover])) / (mass * GRAVITY_M_S2)
+        low, high = _HOVER_THRUST_RATIO_RANGE
+        if not low <= ratio <= high:
+            raise FlightLogError(
+                f"{name}: column 'thrust' is {ratio:.2f} x m g in hover (mass {mass} kg from the sidecar); "
+                "it must be the collective thrust command in newtons (normalised 0..1 or grams by mistake, "
+                "or a wrong 'mass'?)"
+            )

@@ -1,0 +1,199 @@
+"""Forward selection of effects with held-out scoring and autocorrelation-aware significance tests.
+
+At each step every remaining effect is added to the current set, the set is refitted on the
+fit flights, and the candidate is scored on the held-out flights (parameters frozen). A
+candidate is *significant* when both tests pass at level alpha / K (Bonferroni over the K
+candidates of the step):
+
+1. an F-test on the fit flights, nested models, with the candidate's parameter count
+   (linear coefficients plus searched parameters, so a grid search pays for itself) and the
+   sample count decimated to one per filter window: the filtered residual is correlated over
+   a window, so counting every sample would make any wiggle "significant";
+2. a Diebold-Mariano test on the held-out flights: the per-point loss difference
+   |r_base|^2 - |r_candidate|^2 must have a positive mean, with its variance from the
+   Newey-West long-run variance (Bartlett kernel, `HOLDOUT_BANDWIDTH_S`), summed over flights.
+
+and its held-out improvement (the relative drop of the held-out mean squared residual) is at
+least `MIN_HOLDOUT_IMPROVEMENT`. The significant candidate with the largest held-out
+improvement joins the set; selection stops when none is significant.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.stats import f as f_distribution
+from scipy.stats import norm
+
+from gcs.sim2real.data import FlightData
+from gcs.sim2real.effects import EFFECTS
+from gcs.sim2real.fit import FitResult, fit_effects, residuals
+from gcs.sim2real.signals import long_run_variance
+
+DEFAULT_ALPHA = 0.01
+"""Family-wise false-selection level per step (before the Bonferroni split)."""
+HOLDOUT_BANDWIDTH_S = 1.0
+"""Newey-West bandwidth [s] for the held-out loss differences (structured residuals correlate for ~1 s)."""
+MIN_HOLDOUT_IMPROVEMENT = 0.05
+"""A candidate must cut the held-out mean squared residual by at least this fraction."""
+GROUND_EFFECT_MAX_HEIGHT_M = 0.5
+"""Ground effect is only a candidate when some flight flies below this height [m]."""
+
+
+@dataclass(frozen=True)
+class CandidateScore:
+    """One candidate effect tried on top of a base set.
+
+    Attributes:
+        effect: effect name.
+        fit: the joint fit of base + effect.
+        holdout_improvement: 1 - MSE_holdout(base + effect) / MSE_holdout(base).
+        fit_improvement: the same on the fit flights.
+        f_pvalue: F-test p-value on the fit flights (decimated).
+        dm_pvalue: Diebold-Mariano p-value on the held-out flights.
+        significant: both tests pass at alpha / K and the improvement is large enough.
+    """
+
+    effect: str
+    fit: FitResult
+    holdout_improvement: float
+    fit_improvement: float
+    f_pvalue: float
+    dm_pvalue: float
+    significant: bool
+
+
+@dataclass(frozen=True)
+class Selection:
+    """Outcome of `forward_select`.
+
+    Attributes:
+        nominal: the nominal model (no effect) fitted (nothing to fit) on the fit flights.
+        final: the selected set's joint fit (equals `nominal` when nothing is significant).
+        alone: each applicable effect alone on top of the nominal model.
+        steps: the candidates scored at each forward step.
+    """
+
+    nominal: FitResult
+    final: FitResult
+    alone: list[CandidateScore]
+    steps: list[list[CandidateScore]] = field(default_factory=list)
+
+    @property
+    def selected(self) -> tuple[str, ...]:
+        return self.final.effects
+
+
+def applicable_effects(flights: Sequence[FlightData]) -> list[str]:
+    """Effects the data can reveal: downwash needs other agents, ground effect low flight."""
+    names = []
+    for name in EFFECTS:
+        if name == "downwash" and not any(f.neighbours.shape[0] for f in flights):
+            continue
+        if name == "ground_effect" and not any(np.min(f.height[f.index]) < GROUND_EFFECT_MAX_HEIGHT_M for f in flights):
+            continue
+        names.append(name)
+    return names
+
+
+def _mse(res: Sequence[np.ndarray]) -> float:
+    return float(sum(np.sum(r**2) for r in res) / max(sum(r.shape[0] for r in res), 1))
+
+
+def f_test_pvalue(rss_base: float, rss_new: float, extra: int, total: int, effective_samples: float) -> float:
+    """P-value of the nested-model F-test with `effective_samples` independent scalar samples."""
+    dof = effective_samples - total
+    if extra <= 0 or dof <= 1 or rss_new <= 0:
+        return 1.0 if rss_new >= rss_base else 0.0
+    statistic = ((rss_base - rss_new) / extra) / (rss_new / dof)
+    return float(f_distribution.sf(statistic, extra, dof)) if statistic > 0 else 1.0
+
+
+def diebold_mariano_pvalue(base: Sequence[np.ndarray], new: Sequence[np.ndarray], bandwidths: Sequence[int]) -> float:
+    """One-sided p-value that `new` residuals (list of (M, 3)) have a lower expected squared norm."""
+    total = 0.0
+    variance = 0.0
+    for r0, r1, bandwidth in zip(base, new, bandwidths, strict=True):
+        d = np.sum(r0**2, axis=1) - np.sum(r1**2, axis=1)
+        total += float(np.sum(d))
+        if d.shape[0] > 2:
+            variance += d.shape[0] * max(long_run_variance(d, bandwidth), 0.0)
+    if variance <= 0:
+        return 0.0 if total > 0 else 1.0
+    return float(norm.sf(total / np.sqrt(variance)))
+
+
+def _effective_samples(flights: Sequence[FlightData]) -> float:
+    """Scalar samples after decimating to one per filter window (3 axes per point)."""
+    total = 0.0
+    for f in flights:
+        spacing = float(np.median(np.diff(f.index))) if f.index.shape[0] > 1 else 1.0
+        total += 3.0 * f.index.shape[0] * min(spacing / f.filter.window, 1.0)
+    return total
+
+
+def _bandwidths(flights: Sequence[FlightData]) -> list[int]:
+    out = []
+    for f in flights:
+        spacing = float(np.median(np.diff(f.index))) * f.dt if f.index.shape[0] > 1 else f.dt
+        out.append(round(HOLDOUT_BANDWIDTH_S / spacing))
+    return out
+
+
+def score_candidate(
+    name: str,
+    base: FitResult,
+    fit_flights: Sequence[FlightData],
+    holdout_flights: Sequence[FlightData],
+    base_holdout: Sequence[np.ndarray],
+    level: float,
+) -> CandidateScore:
+    """Fit base + `name` and test it against `base` (see the module doc)."""
+    fit = fit_effects(fit_flights, (*base.effects, name))
+    new_holdout = residuals(holdout_flights, fit.params)
+    mse_base, mse_new = _mse(base_holdout), _mse(new_holdout)
+    holdout_improvement = 1.0 - mse_new / mse_base if mse_base > 0 else 0.0
+    fit_improvement = 1.0 - fit.rss / base.rss if base.rss > 0 else 0.0
+    f_p = f_test_pvalue(
+        base.rss, fit.rss, EFFECTS[name].parameter_count, fit.parameter_count, _effective_samples(fit_flights)
+    )
+    dm_p = diebold_mariano_pvalue(base_holdout, new_holdout, _bandwidths(holdout_flights))
+    significant = f_p < level and dm_p < level and holdout_improvement >= MIN_HOLDOUT_IMPROVEMENT
+    return CandidateScore(name, fit, holdout_improvement, fit_improvement, f_p, dm_p, significant)
+
+
+def forward_select(
+    fit_flights: Sequence[FlightData],
+    holdout_flights: Sequence[FlightData],
+    *,
+    candidates: Sequence[str] | None = None,
+    alpha: float = DEFAULT_ALPHA,
+    max_effects: int = 4,
+) -> Selection:
+    """Select effects by forward selection (see the module doc)."""
+    names = list(candidates) if candidates is not None else applicable_effects([*fit_flights, *holdout_flights])
+    nominal = fit_effects(fit_flights, ())
+    nominal_holdout = residuals(holdout_flights, nominal.params)
+    level = alpha / max(len(names), 1)
+    alone = [score_candidate(n, nominal, fit_flights, holdout_flights, nominal_holdout, level) for n in names]
+    current, current_holdout = nominal, nominal_holdout
+    steps: list[list[CandidateScore]] = []
+    step_scores = alone
+    while len(current.effects) < max_effects:
+        passing = [s for s in step_scores if s.significant]
+        if not passing:
+            break
+        best = max(passing, key=lambda s: s.holdout_improvement)
+        steps.append(step_scores)
+        current = best.fit
+        current_holdout = residuals(holdout_flights, current.params)
+        remaining = [n for n in names if n not in current.effects]
+        if not remaining:
+            break
+        level = alpha / len(remaining)
+        step_scores = [
+            score_candidate(n, current, fit_flights, holdout_flights, current_holdout, level) for n in remaining
+        ]
+    return Selection(nominal=nominal, final=current, alone=alone, steps=steps)
