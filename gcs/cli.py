@@ -12,6 +12,7 @@ from gcs.config_files import ConfigError
 # Sub-command name -> module in gcs.commands exposing `add_arguments(parser)` and `run(args) -> int`.
 COMMANDS = {
     "sim": "Fly a headless simulation and write a flight log CSV and a tracking plot.",
+    "gap": "Sim-to-real gap: which unmodelled effect separates flight logs from the simulator, and where.",
 }
 
 

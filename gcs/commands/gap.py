@@ -1,0 +1,71 @@
+"""`gcs gap diagnose`: which unmodelled effect separates the logs from our simulator, where, and how much.
+
+    gcs gap diagnose FIT.csv [FIT.csv ...] --holdout HOLD.csv [...] [--vehicle nuswarm]
+        [--json out.json] [--report out.html] [--write-vehicle out.yaml]
+
+CSVs whose sidecars share a "flight" value are agents of one flight (neighbours for
+downwash); other CSVs are flights of their own. PX4 ULogs and MCAP sessions go through their
+converters to this CSV format first (`gcs.sim2real.inputs.load_flight_logs` is the hook).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import yaml
+
+from gcs.sim2real.diagnose import diagnose
+from gcs.sim2real.inputs import group_flights, load_flight_logs
+from gcs.vehicle import load_vehicle
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    sub = parser.add_subparsers(dest="gap_command", required=True, metavar="ACTION")
+    p = sub.add_parser("diagnose", help="fit, select and score the effects of DESIGN §7 on flight logs")
+    p.add_argument("fit", nargs="+", type=Path, help="flight-log CSVs to fit on (DESIGN §8)")
+    p.add_argument("--holdout", nargs="+", type=Path, required=True, help="flight-log CSVs to score on")
+    p.add_argument("--vehicle", help="vehicle config (name or path): its motor lag, rotor drag and inflow loss "
+                   "are part of the nominal model; needed for --write-vehicle")
+    p.add_argument("--json", type=Path, help="write the diagnosis as JSON here")
+    p.add_argument("--report", type=Path, help="write an HTML report with plots here")
+    p.add_argument("--write-vehicle", type=Path, help="write --vehicle with the fitted effects to this YAML")
+    p.add_argument("--window", type=float, default=0.25, help="Savitzky-Golay window [s] (default 0.25)")
+    p.add_argument("--alpha", type=float, default=0.01, help="family-wise test level per step (default 0.01)")
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.write_vehicle and not args.vehicle:
+        print("gcs gap diagnose: --write-vehicle needs --vehicle (the config to add the effects to)", file=sys.stderr)
+        return 2
+    vehicle = load_vehicle(args.vehicle) if args.vehicle else None
+    fit = group_flights(load_flight_logs(args.fit))
+    holdout = group_flights(load_flight_logs(args.holdout))
+    result = diagnose(fit, holdout, vehicle=vehicle, window_s=args.window, alpha=args.alpha)
+    document = result.to_json()
+    print(result.conclusion())
+    for entry in document["selected"]:
+        values = ", ".join(f"{k}={v:.4g}" for k, v in entry["params"].items())
+        print(f"  {entry['effect']}: {values}")
+    gap = document["gap"]
+    print(f"  held-out residual RMS {gap['holdout']['before']:.4f} -> {gap['holdout']['after']:.4f} m/s^2 "
+          f"(noise floor {gap['noise_floor']:.4f})")
+    for horizon, values in document["prediction"].items():
+        print(f"  open-loop position error at {horizon}: {values['before']:.4f} -> {values['after']:.4f} m")
+    for entry in document["localization"][:3]:
+        print(f"  where: {entry['statement']}")
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(document, indent=2) + "\n")
+    if args.report:
+        from gcs.sim2real.report import write_report
+
+        write_report(args.report, result)
+    if args.write_vehicle and vehicle is not None:
+        fitted = result.with_vehicle(vehicle)
+        args.write_vehicle.parent.mkdir(parents=True, exist_ok=True)
+        header = f"# {vehicle.name} with the effects fitted by `gcs gap diagnose` ({result.conclusion()})\n"
+        args.write_vehicle.write_text(header + yaml.safe_dump(fitted.model_dump(mode="json"), sort_keys=False))
+    return 0

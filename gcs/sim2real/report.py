@@ -1,0 +1,109 @@
+"""HTML report of a diagnosis: matplotlib figures embedded as base64 PNG (the file edge)."""
+
+from __future__ import annotations
+
+import base64
+import html
+import io
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import numpy as np
+
+from gcs.sim2real.diagnose import Diagnosis
+from gcs.sim2real.effects import model_acceleration
+from gcs.sim2real.localize import features
+from gcs.sim2real.predict import prediction_errors
+
+
+def _png(fig: plt.Figure) -> str:
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png", dpi=90, bbox_inches="tight")
+    plt.close(fig)
+    return base64.b64encode(buffer.getvalue()).decode("ascii")
+
+
+def _residual_plots(result: Diagnosis) -> str:
+    flights = result.holdout_flights
+    feats = features(flights)
+    before = np.linalg.norm(np.concatenate(result.holdout_before), axis=1)
+    after = np.linalg.norm(np.concatenate(result.holdout_after), axis=1)
+    time = np.concatenate([f.t[f.index] for f in flights])
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4))
+    for ax, values, label in zip(axes, (feats.speed, feats.height, time), ("speed [m/s]", "height [m]", "time [s]"),
+                                 strict=True):
+        ax.scatter(values, before, s=3, alpha=0.4, label="nominal")
+        ax.scatter(values, after, s=3, alpha=0.4, label="with selected effects")
+        ax.axhline(result.noise_floor_m_s2, color="k", lw=0.8, ls="--", label="noise floor")
+        ax.set_xlabel(label)
+        ax.set_ylabel("|residual| [m/s^2]")
+        ax.legend(fontsize=7)
+    fig.suptitle("Held-out residual (filtered acceleration, measured - model)")
+    return _png(fig)
+
+
+def _score_plot(result: Diagnosis) -> str:
+    alone = sorted(result.selection.alone, key=lambda c: -c.holdout_improvement)
+    fig, ax = plt.subplots(figsize=(8, 3.5))
+    colours = ["tab:green" if c.significant else "tab:gray" for c in alone]
+    ax.bar([c.effect for c in alone], [c.holdout_improvement for c in alone], color=colours)
+    ax.set_ylabel("held-out MSE reduction (alone)")
+    ax.tick_params(axis="x", rotation=45)
+    ax.set_title("Per-effect held-out score (green: significant)")
+    return _png(fig)
+
+
+def _prediction_plot(result: Diagnosis) -> str:
+    flight = result.holdout_flights[0]
+    nominal, final = result.selection.nominal.params, result.selection.final.params
+    fig, axes = plt.subplots(1, 2, figsize=(14, 4))
+    i = flight.index
+    for axis, name in enumerate("xyz"):
+        axes[0].plot(flight.t[i], flight.measured[:, axis], lw=1, label=f"measured a{name}")
+        axes[0].plot(flight.t[i], flight.filtered(model_acceleration(flight, final))[:, axis], lw=0.8, ls="--",
+                     label=f"model a{name}")
+    axes[0].set_xlabel("time [s]")
+    axes[0].set_ylabel("filtered acceleration [m/s^2]")
+    axes[0].legend(fontsize=7, ncol=2)
+    for params, label in ((nominal, "nominal"), (final, "with effects")):
+        errors = prediction_errors(flight, params, 1.0)
+        axes[1].plot(errors, lw=0.8, label=label)
+    axes[1].set_xlabel("start index (every 0.1 s)")
+    axes[1].set_ylabel("open-loop position error at 1 s [m]")
+    axes[1].legend()
+    fig.suptitle(f"Predicted vs measured: {flight.name}")
+    return _png(fig)
+
+
+def write_report(path: Path, result: Diagnosis) -> Path:
+    """Write the HTML report of `result` to `path`."""
+    doc = result.to_json()
+    rows = "".join(
+        f"<tr><td>{html.escape(c['effect'])}</td><td>{c['holdout_improvement']:.3f}</td>"
+        f"<td>{c['f_test_p']:.2g}</td><td>{c['holdout_test_p']:.2g}</td><td>{c['significant']}</td>"
+        f"<td>{html.escape(', '.join(f'{k}={v:.4g}' for k, v in c['params'].items()))}</td></tr>"
+        for c in doc["candidates"]
+    )
+    where = "".join(f"<li>{html.escape(e['statement'])} (score {e['score']:.2f})</li>" for e in doc["localization"])
+    gap = doc["gap"]
+    prediction = "".join(
+        f"<li>{h}: {v['before']:.4f} m -> {v['after']:.4f} m</li>" for h, v in doc["prediction"].items()
+    )
+    body = f"""<!doctype html><html><head><meta charset="utf-8"><title>gap diagnosis</title>
+<style>body{{font-family:sans-serif;max-width:1100px;margin:auto}} td,th{{padding:2px 8px}}</style></head><body>
+<h1>Sim-to-real gap diagnosis</h1><p><b>{html.escape(result.conclusion())}</b></p>
+<h2>How far it shrinks</h2><p>Residual RMS [m/s^2]: fit {gap['fit']['before']:.4f} -> {gap['fit']['after']:.4f};
+held-out {gap['holdout']['before']:.4f} -> {gap['holdout']['after']:.4f}; noise floor {gap['noise_floor']:.4f}.</p>
+<ul>{prediction}</ul>
+<h2>Where</h2><ol>{where}</ol><img src="data:image/png;base64,{_residual_plots(result)}">
+<h2>Which effect</h2><table border=1><tr><th>effect</th><th>held-out improvement</th><th>F-test p</th>
+<th>held-out test p</th><th>significant</th><th>params</th></tr>{rows}</table>
+<img src="data:image/png;base64,{_score_plot(result)}">
+<h2>Predicted vs measured</h2><img src="data:image/png;base64,{_prediction_plot(result)}">
+</body></html>"""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(body)
+    return path
