@@ -25,6 +25,48 @@ import numpy as np
 
 from gcs.vehicle import VehicleParams
 
+_ONES4 = np.ones(4)
+"""Row sums over the four rotors as a matrix-vector product: much faster than .sum(axis=1) on (N, 4)."""
+
+
+@dataclass(frozen=True, slots=True)
+class RotorConstants:
+    """Per-agent rotor constants laid out for the hot path (contiguous (N, 4) and (N, 1) arrays).
+
+    Attributes:
+        rotor_x, rotor_y: rotor positions [m; FLU], shape (N, 4).
+        roll_arm, pitch_arm, yaw_moment: allocation rows 1-3 (tau per newton of rotor thrust), (N, 4).
+        motor_constant: k_t, (N, 1); drag: k_drag, (N, 1); rolling: k_roll, (N, 1).
+        inverse_zero_thrust_airspeed: 1 / alpha [s/m], (N, 1).
+    """
+
+    rotor_x: np.ndarray
+    rotor_y: np.ndarray
+    roll_arm: np.ndarray
+    pitch_arm: np.ndarray
+    yaw_moment: np.ndarray
+    motor_constant: np.ndarray
+    drag: np.ndarray
+    rolling: np.ndarray
+    inverse_zero_thrust_airspeed: np.ndarray
+
+    @staticmethod
+    def from_params(params: VehicleParams) -> RotorConstants:
+        def rows(a: np.ndarray) -> np.ndarray:
+            return np.ascontiguousarray(a, dtype=float)
+
+        return RotorConstants(
+            rotor_x=rows(params.rotor_positions[:, :, 0]),
+            rotor_y=rows(params.rotor_positions[:, :, 1]),
+            roll_arm=rows(params.allocation[:, 1]),
+            pitch_arm=rows(params.allocation[:, 2]),
+            yaw_moment=rows(params.allocation[:, 3]),
+            motor_constant=rows(params.motor_constant[:, None]),
+            drag=rows(params.rotor_drag_coefficient[:, None]),
+            rolling=rows(params.rolling_moment_coefficient[:, None]),
+            inverse_zero_thrust_airspeed=rows(1.0 / params.zero_thrust_airspeed[:, None]),
+        )
+
 
 @dataclass(frozen=True, slots=True)
 class RotorWrench:
@@ -46,7 +88,7 @@ def rotor_wrench(
     body_rates: np.ndarray,
     rotor_speeds: np.ndarray,
     *,
-    params: VehicleParams,
+    rotor: RotorConstants,
     thrust_factor: np.ndarray | None = None,
 ) -> RotorWrench:
     """Forces and moments of the four rotors of N vehicles (Gestelt eq. 10-13).
@@ -55,15 +97,14 @@ def rotor_wrench(
         air_velocity_body: velocity of the CoM relative to the air, R^T (v - v_wind) [m/s; FLU], shape (N, 3).
         body_rates: angular velocity Omega [rad/s; FLU], shape (N, 3).
         rotor_speeds: w_i [rad/s], shape (N, 4), >= 0.
-        params: vehicle parameters.
+        rotor: per-agent rotor constants (`RotorConstants.from_params`).
         thrust_factor: extra multiplicative factor on every rotor's thrust (effects: thrust scale,
             ground effect, battery sag), shape (N,); None for 1.
 
     Returns:
         The total `RotorWrench`.
     """
-    rx = params.rotor_positions[:, :, 0]
-    ry = params.rotor_positions[:, :, 1]
+    rx, ry = rotor.rotor_x, rotor.rotor_y
     wx = body_rates[:, 0:1]
     wy = body_rates[:, 1:2]
     wz = body_rates[:, 2:3]
@@ -72,29 +113,29 @@ def rotor_wrench(
     v_perp_y = air_velocity_body[:, 1:2] + wz * rx
     v_par = air_velocity_body[:, 2:3] + wx * ry - wy * rx
 
-    k_t = params.motor_constant[:, None]
-    speed_squared = rotor_speeds * rotor_speeds
-    static_thrust = k_t * speed_squared
-    inflow_factor = np.clip(1.0 - np.abs(v_par) / params.zero_thrust_airspeed[:, None], 0.0, 1.0)
+    static_thrust = rotor.motor_constant * (rotor_speeds * rotor_speeds)
+    # Plugin thrust loss: clip(1 - |V_par| / alpha, 0, 1); the upper bound holds since |V_par| >= 0.
+    inflow_factor = np.maximum(1.0 - np.abs(v_par) * rotor.inverse_zero_thrust_airspeed, 0.0)
     thrusts = static_thrust * inflow_factor
     if thrust_factor is not None:
-        thrusts = thrusts * thrust_factor[:, None]
+        thrusts *= thrust_factor[:, None]
 
     # Gestelt eq. 12: in-plane drag of each rotor, -k_drag w_i V_perp,i [N].
-    drag_gain = params.rotor_drag_coefficient[:, None] * rotor_speeds
-    drag_x = -drag_gain * v_perp_x
-    drag_y = -drag_gain * v_perp_y
+    drag_gain = rotor.drag * rotor_speeds
+    drag_x = drag_gain * v_perp_x
+    drag_y = drag_gain * v_perp_y
+    drag_x *= -1.0
+    drag_y *= -1.0
     # Gestelt eq. 13 in the plugin's form: -k_roll w_i V_perp,i [N m].
-    roll_gain = params.rolling_moment_coefficient[:, None] * rotor_speeds
+    roll_gain = rotor.rolling * rotor_speeds
 
-    allocation = params.allocation
     force = np.empty_like(air_velocity_body)
-    force[:, 0] = drag_x.sum(axis=1)
-    force[:, 1] = drag_y.sum(axis=1)
-    force[:, 2] = thrusts.sum(axis=1)
+    force[:, 0] = drag_x @ _ONES4
+    force[:, 1] = drag_y @ _ONES4
+    force[:, 2] = thrusts @ _ONES4
     torque = np.empty_like(air_velocity_body)
-    torque[:, 0] = (allocation[:, 1] * thrusts - roll_gain * v_perp_x).sum(axis=1)
-    torque[:, 1] = (allocation[:, 2] * thrusts - roll_gain * v_perp_y).sum(axis=1)
+    torque[:, 0] = (rotor.roll_arm * thrusts - roll_gain * v_perp_x) @ _ONES4
+    torque[:, 1] = (rotor.pitch_arm * thrusts - roll_gain * v_perp_y) @ _ONES4
     # Reaction torque from the unreduced thrust k_t w^2 (motor torque), plus r_i x F_i of the drag.
-    torque[:, 2] = (allocation[:, 3] * static_thrust + rx * drag_y - ry * drag_x).sum(axis=1)
+    torque[:, 2] = (rotor.yaw_moment * static_thrust + rx * drag_y - ry * drag_x) @ _ONES4
     return RotorWrench(force=force, torque=torque, rotor_thrusts=thrusts)

@@ -20,8 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gcs.geometry import quat_to_rotation
-from gcs.sim_agents.aerodynamics import rotor_wrench
+from gcs.sim_agents.aerodynamics import RotorConstants, rotor_wrench
 from gcs.sim_agents.effects import EffectParams, external_acceleration, thrust_factor
 from gcs.sim_agents.motors import motor_step
 from gcs.types import GRAVITY_M_S2, QuadState
@@ -54,22 +53,32 @@ class ProcessNoise:
 
 @dataclass(frozen=True, slots=True)
 class PhysicsContext:
-    """Everything constant across steps that the physics step needs (build once, reuse).
+    """Everything constant across steps that the physics step needs (build once with `build`, reuse).
 
     Attributes:
         params: vehicle parameters (N agents).
         effects: effect parameters (N agents).
         dt: physics step [s].
-        decay_up, decay_down: motor lag factors exp(-dt / tau), shape (N, 1).
         ground_z_m: ground height [m; ENU z].
+        rotor: rotor constants laid out for `rotor_wrench`.
+        decay_up, decay_down: motor lag factors exp(-dt / tau), shape (N, 1).
+        inverse_mass: 1 / m [1/kg], (N,); weight: m g [N], (N,); inverse_inertia: 1 / J [1/(kg m^2)], (N, 3).
+        has_wind, has_thrust_factor, has_external: which effect terms are nonzero for some agent.
     """
 
     params: VehicleParams
     effects: EffectParams
     dt: float
+    ground_z_m: float
+    rotor: RotorConstants
     decay_up: np.ndarray
     decay_down: np.ndarray
-    ground_z_m: float = 0.0
+    inverse_mass: np.ndarray
+    weight: np.ndarray
+    inverse_inertia: np.ndarray
+    has_wind: bool
+    has_thrust_factor: bool
+    has_external: bool
 
     @staticmethod
     def build(params: VehicleParams, effects: EffectParams, dt: float, ground_z_m: float = 0.0) -> PhysicsContext:
@@ -81,9 +90,16 @@ class PhysicsContext:
             params=params,
             effects=effects,
             dt=float(dt),
+            ground_z_m=float(ground_z_m),
+            rotor=RotorConstants.from_params(params),
             decay_up=np.exp(-dt / params.time_constant_up)[:, None],
             decay_down=np.exp(-dt / params.time_constant_down)[:, None],
-            ground_z_m=float(ground_z_m),
+            inverse_mass=1.0 / params.mass,
+            weight=params.mass * GRAVITY_M_S2,
+            inverse_inertia=1.0 / params.inertia,
+            has_wind=effects.has_wind,
+            has_thrust_factor=effects.has_thrust_factor,
+            has_external=bool(np.any(effects.wind_acceleration)) or effects.has_drag or effects.has_downwash,
         )
 
 
@@ -104,20 +120,26 @@ class StepResult:
 
 def integrate_attitude(quaternion: np.ndarray, body_rates: np.ndarray, dt: float) -> np.ndarray:
     """q ⊗ exp(Omega dt / 2), renormalised: the exact rotation for rates held over the step, shape (N, 4)."""
-    half = 0.5 * dt * body_rates
-    angle = np.sqrt(np.sum(half * half, axis=1))
+    hx = (0.5 * dt) * body_rates[:, 0]
+    hy = (0.5 * dt) * body_rates[:, 1]
+    hz = (0.5 * dt) * body_rates[:, 2]
+    angle = np.sqrt(hx * hx + hy * hy + hz * hz)
     # sin(a)/a, with its series near 0 to avoid 0/0.
     small = angle < 1e-8
     sinc = np.where(small, 1.0 - angle * angle / 6.0, np.sin(angle) / np.where(small, 1.0, angle))
     dw = np.cos(angle)
-    dx, dy, dz = half[:, 0] * sinc, half[:, 1] * sinc, half[:, 2] * sinc
+    dx, dy, dz = hx * sinc, hy * sinc, hz * sinc
     w, x, y, z = quaternion[:, 0], quaternion[:, 1], quaternion[:, 2], quaternion[:, 3]
+    nw = w * dw - x * dx - y * dy - z * dz
+    nx = w * dx + x * dw + y * dz - z * dy
+    ny = w * dy - x * dz + y * dw + z * dx
+    nz = w * dz + x * dy - y * dx + z * dw
+    scale = 1.0 / np.sqrt(nw * nw + nx * nx + ny * ny + nz * nz)
     out = np.empty_like(quaternion)
-    out[:, 0] = w * dw - x * dx - y * dy - z * dz
-    out[:, 1] = w * dx + x * dw + y * dz - z * dy
-    out[:, 2] = w * dy - x * dz + y * dw + z * dx
-    out[:, 3] = w * dz + x * dy - y * dx + z * dw
-    out /= np.sqrt(np.sum(out * out, axis=1))[:, None]
+    out[:, 0] = nw * scale
+    out[:, 1] = nx * scale
+    out[:, 2] = ny * scale
+    out[:, 3] = nz * scale
     return out
 
 
@@ -143,33 +165,52 @@ def physics_step(
     Returns:
         `StepResult` with the state at t + dt.
     """
-    params, effects, dt = context.params, context.effects, context.dt
+    effects, dt = context.effects, context.dt
     position, velocity, body_rates = state.position, state.velocity, state.body_rates
-    rotation = quat_to_rotation(state.quaternion)
+    # Rotation matrix entries R_ij (body -> world) as (N,) columns: cheaper than (N, 3, 3) matmuls.
+    q = state.quaternion
+    w, x, y, z = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
+    xx, yy, zz, xy, xz, yz, wx, wy, wz = x * x, y * y, z * z, x * y, x * z, y * z, w * x, w * y, w * z
+    r00, r01, r02 = 1.0 - 2.0 * (yy + zz), 2.0 * (xy - wz), 2.0 * (xz + wy)
+    r10, r11, r12 = 2.0 * (xy + wz), 1.0 - 2.0 * (xx + zz), 2.0 * (yz - wx)
+    r20, r21, r22 = 2.0 * (xz - wy), 2.0 * (yz + wx), 1.0 - 2.0 * (xx + yy)
 
-    air_velocity = velocity - effects.wind_velocity if effects.has_wind else velocity
-    air_velocity_body = np.matmul(air_velocity[:, None, :], rotation)[:, 0, :]  # R^T v_air
+    air = velocity - effects.wind_velocity if context.has_wind else velocity
+    ax_, ay_, az_ = air[:, 0], air[:, 1], air[:, 2]
+    air_body = np.empty_like(velocity)  # R^T v_air
+    air_body[:, 0] = r00 * ax_ + r10 * ay_ + r20 * az_
+    air_body[:, 1] = r01 * ax_ + r11 * ay_ + r21 * az_
+    air_body[:, 2] = r02 * ax_ + r12 * ay_ + r22 * az_
     factor = None
-    if effects.has_thrust_factor:
+    if context.has_thrust_factor:
         factor = thrust_factor(position[:, 2] - context.ground_z_m, time_s, effects)
-    wrench = rotor_wrench(air_velocity_body, body_rates, state.rotor_speeds, params=params, thrust_factor=factor)
+    wrench = rotor_wrench(air_body, body_rates, state.rotor_speeds, rotor=context.rotor, thrust_factor=factor)
 
     # Translational dynamics: R F_b / m - g e3 (+ effects, + noise).
-    acceleration = np.matmul(rotation, wrench.force[:, :, None])[:, :, 0] / params.mass[:, None]
-    thrust_up = acceleration[:, 2] * params.mass  # world-z part of the rotor force [N]
-    acceleration[:, 2] -= GRAVITY_M_S2
-    extra = external_acceleration(position, velocity, rotation, effects)
-    if extra is not None:
-        acceleration += extra
+    fx, fy, fz = wrench.force[:, 0], wrench.force[:, 1], wrench.force[:, 2]
+    thrust_up = r20 * fx + r21 * fy + r22 * fz  # world-z part of the rotor force [N]
+    inverse_mass = context.inverse_mass
+    acceleration = np.empty_like(velocity)
+    acceleration[:, 0] = (r00 * fx + r01 * fy + r02 * fz) * inverse_mass
+    acceleration[:, 1] = (r10 * fx + r11 * fy + r12 * fz) * inverse_mass
+    acceleration[:, 2] = thrust_up * inverse_mass - GRAVITY_M_S2
+    if context.has_external:
+        rotation = np.stack(
+            [np.stack([r00, r01, r02], -1), np.stack([r10, r11, r12], -1), np.stack([r20, r21, r22], -1)], -2
+        )
+        extra = external_acceleration(position, velocity, rotation, effects)
+        if extra is not None:
+            acceleration += extra
 
     # Rotational dynamics: J^-1 (M - Omega x J Omega), J diagonal.
-    inertia = params.inertia
+    inertia = context.params.inertia
     jw = inertia * body_rates
-    gyro = np.empty_like(body_rates)
-    gyro[:, 0] = body_rates[:, 1] * jw[:, 2] - body_rates[:, 2] * jw[:, 1]
-    gyro[:, 1] = body_rates[:, 2] * jw[:, 0] - body_rates[:, 0] * jw[:, 2]
-    gyro[:, 2] = body_rates[:, 0] * jw[:, 1] - body_rates[:, 1] * jw[:, 0]
-    angular_acceleration = (wrench.torque - gyro) / inertia
+    bx, by, bz = body_rates[:, 0], body_rates[:, 1], body_rates[:, 2]
+    angular_acceleration = np.empty_like(body_rates)
+    angular_acceleration[:, 0] = wrench.torque[:, 0] - (by * jw[:, 2] - bz * jw[:, 1])
+    angular_acceleration[:, 1] = wrench.torque[:, 1] - (bz * jw[:, 0] - bx * jw[:, 2])
+    angular_acceleration[:, 2] = wrench.torque[:, 2] - (bx * jw[:, 1] - by * jw[:, 0])
+    angular_acceleration *= context.inverse_inertia
 
     if noise is not None:
         if rng is None:
@@ -184,34 +225,35 @@ def physics_step(
     # Ground contact: no penetration, no bounce; friction and gear hold a loaded vehicle.
     ground = context.ground_z_m
     on_ground = new_position[:, 2] <= ground + CONTACT_TOLERANCE_M
-    if np.any(on_ground):
+    if on_ground.any():
         loaded = on_ground & (acceleration[:, 2] < 0.0)
         new_position[:, 2] = np.where(on_ground, np.maximum(new_position[:, 2], ground), new_position[:, 2])
         new_velocity[:, 2] = np.where(on_ground, np.maximum(new_velocity[:, 2], 0.0), new_velocity[:, 2])
         # Coulomb friction: the load mu * (-a_z) removes up to mu * |a_z| * dt of horizontal speed.
-        horizontal = new_velocity[:, :2]
-        speed = np.sqrt(np.sum(horizontal * horizontal, axis=1))
+        vx, vy = new_velocity[:, 0], new_velocity[:, 1]
+        speed = np.sqrt(vx * vx + vy * vy)
         loss = GROUND_FRICTION_COEFFICIENT * np.maximum(-acceleration[:, 2], 0.0) * dt
         keep = np.where(loaded, np.maximum(speed - loss, 0.0) / np.maximum(speed, 1e-12), 1.0)
-        new_velocity[:, :2] = horizontal * keep[:, None]
+        new_velocity[:, :2] *= keep[:, None]
         new_position[:, :2] = position[:, :2] + new_velocity[:, :2] * dt
         new_rates = np.where(loaded[:, None], 0.0, new_rates)
-        speed_total = np.sqrt(np.sum(new_velocity * new_velocity, axis=1))
-        landed = on_ground & (speed_total < LANDED_SPEED_M_S) & (thrust_up < params.mass * GRAVITY_M_S2)
+        vz = new_velocity[:, 2]
+        still = vx * vx + vy * vy + vz * vz < LANDED_SPEED_M_S**2  # vx, vy are views: already after friction
+        landed = on_ground & still & (thrust_up < context.weight)
     else:
         landed = on_ground
 
     new_state = QuadState(
         position=new_position,
         velocity=new_velocity,
-        quaternion=integrate_attitude(state.quaternion, new_rates, dt),
+        quaternion=integrate_attitude(q, new_rates, dt),
         body_rates=new_rates,
         rotor_speeds=motor_step(
             state.rotor_speeds,
             rotor_speed_command,
             decay_up=context.decay_up,
             decay_down=context.decay_down,
-            params=params,
+            params=context.params,
         ),
     )
     return StepResult(state=new_state, landed=landed, on_ground=on_ground)

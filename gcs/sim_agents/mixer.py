@@ -66,38 +66,83 @@ def _minimize_saturation(
     return outputs + k2 * direction
 
 
-def mix(thrust: np.ndarray, torque: np.ndarray, params: VehicleParams) -> MixerResult:
+@dataclass(frozen=True, slots=True)
+class MixerParams:
+    """Allocation constants of N vehicles for `mix`, contiguous for the hot path.
+
+    Attributes:
+        thrust_column, roll_column, pitch_column, yaw_column: columns of A^-1, rotor thrust per unit
+            of collective thrust [-] or of torque [1/m], shape (N, 4).
+        roll_arm, pitch_arm, yaw_moment: allocation rows 1-3 [m], shape (N, 4).
+        low, high: rotor thrust limits k_t w_min^2, k_t w_max^2 [N], shape (N, 1).
+        inverse_motor_constant: 1 / k_t, shape (N, 1).
+    """
+
+    thrust_column: np.ndarray
+    roll_column: np.ndarray
+    pitch_column: np.ndarray
+    yaw_column: np.ndarray
+    roll_arm: np.ndarray
+    pitch_arm: np.ndarray
+    yaw_moment: np.ndarray
+    low: np.ndarray
+    high: np.ndarray
+    inverse_motor_constant: np.ndarray
+
+    @staticmethod
+    def from_params(params: VehicleParams) -> MixerParams:
+        inverse, allocation = params.allocation_inverse, params.allocation
+        return MixerParams(
+            thrust_column=np.ascontiguousarray(inverse[:, :, 0]),
+            roll_column=np.ascontiguousarray(inverse[:, :, 1]),
+            pitch_column=np.ascontiguousarray(inverse[:, :, 2]),
+            yaw_column=np.ascontiguousarray(inverse[:, :, 3]),
+            roll_arm=np.ascontiguousarray(allocation[:, 1]),
+            pitch_arm=np.ascontiguousarray(allocation[:, 2]),
+            yaw_moment=np.ascontiguousarray(allocation[:, 3]),
+            low=(params.motor_constant * params.min_rotor_speed**2)[:, None],
+            high=(params.motor_constant * params.max_rotor_speed**2)[:, None],
+            inverse_motor_constant=(1.0 / params.motor_constant)[:, None],
+        )
+
+
+def _saturated(outputs: np.ndarray, low: np.ndarray, high: np.ndarray) -> bool:
+    return bool((outputs > high).any() or (outputs < low).any())
+
+
+def mix(thrust: np.ndarray, torque: np.ndarray, mixer: MixerParams) -> MixerResult:
     """Per-rotor thrusts for a collective thrust and body torque, desaturated PX4-style.
 
     Args:
         thrust: collective thrust [N], shape (N,).
         torque: body torque [N m; FLU], shape (N, 3).
-        params: vehicle parameters (allocation inverse, rotor limits).
+        mixer: allocation constants (`MixerParams.from_params`).
 
     Returns:
         `MixerResult` with rotor thrusts in [k_t w_min^2, k_t w_max^2].
     """
-    inverse = params.allocation_inverse
-    low = (params.motor_constant * params.min_rotor_speed**2)[:, None]
-    high = (params.motor_constant * params.max_rotor_speed**2)[:, None]
-    thrust_direction = inverse[:, :, 0]
-    roll_pitch = inverse[:, :, 1] * torque[:, 0:1] + inverse[:, :, 2] * torque[:, 1:2]
-    yaw = inverse[:, :, 3] * torque[:, 2:3]
+    low, high = mixer.low, mixer.high
+    thrust_direction = mixer.thrust_column
+    roll_pitch = mixer.roll_column * torque[:, 0:1] + mixer.pitch_column * torque[:, 1:2]
+    yaw = mixer.yaw_column * torque[:, 2:3]
     outputs = thrust_direction * thrust[:, None] + roll_pitch
-    saturated = bool(np.any(outputs > high) or np.any(outputs < low))
+    saturated = _saturated(outputs, low, high)
     if saturated:
         outputs = _minimize_saturation(thrust_direction, outputs, low, high, reduce_only=True)
         outputs = _minimize_saturation(roll_pitch, outputs, low, high)
-    outputs = outputs + yaw
-    if np.any(outputs > high) or np.any(outputs < low):
+    outputs += yaw
+    if _saturated(outputs, low, high):
         saturated = True
         outputs = _minimize_saturation(yaw, outputs, low, YAW_HEADROOM * high)
         outputs = _minimize_saturation(thrust_direction, outputs, low, high, reduce_only=True)
-    outputs = np.clip(outputs, low, high)
     if not saturated:
         no_flags = np.zeros(torque.shape, dtype=bool)
         return MixerResult(rotor_thrusts=outputs, saturated_positive=no_flags, saturated_negative=no_flags)
-    achieved = np.matmul(params.allocation[:, 1:, :], outputs[:, :, None])[:, :, 0]
+    outputs = np.minimum(np.maximum(outputs, low), high)
+    achieved = np.empty_like(torque)
+    achieved[:, 0] = (mixer.roll_arm * outputs).sum(axis=1)
+    achieved[:, 1] = (mixer.pitch_arm * outputs).sum(axis=1)
+    achieved[:, 2] = (mixer.yaw_moment * outputs).sum(axis=1)
     tolerance = _TORQUE_MATCH_TOLERANCE * (1.0 + np.abs(torque))
     return MixerResult(
         rotor_thrusts=outputs,

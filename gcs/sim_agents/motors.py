@@ -48,6 +48,8 @@ def motor_step(
     Returns:
         New rotor speeds [rad/s], shape (N, 4), within [min, max].
     """
-    command = clip_rotor_speeds(rotor_speed_command, params)
+    low, high = params.min_rotor_speed[:, None], params.max_rotor_speed[:, None]
+    command = np.minimum(np.maximum(rotor_speed_command, low), high)
     decay = np.where(command > rotor_speeds, decay_up, decay_down)
-    return clip_rotor_speeds(command + (rotor_speeds - command) * decay, params)
+    # Between two speeds in [low, high] the lag stays in range: no clip needed after it.
+    return command + (rotor_speeds - command) * decay

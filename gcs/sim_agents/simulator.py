@@ -82,7 +82,7 @@ class Simulator:
         self.dt = 1.0 / self.rate_hz
         self.ground_z_m = float(ground_z_m)
         self.effects = EffectParams.from_configs(configs, enabled=apply_effects)
-        self.gains = InnerLoopParams.from_configs(configs)
+        self.gains = InnerLoopParams.from_configs(configs, self.params)
         self.process_noise = process_noise
         self._context = PhysicsContext.build(self.params, self.effects, self.dt, self.ground_z_m)
         self._rng = np.random.default_rng(seed)
@@ -124,6 +124,8 @@ class Simulator:
                 raise ValueError(f"state.{name} has non-finite values")
             arrays[name] = value
         arrays["quaternion"] /= np.linalg.norm(arrays["quaternion"], axis=1, keepdims=True)
+        low, high = self.params.min_rotor_speed[:, None], self.params.max_rotor_speed[:, None]
+        arrays["rotor_speeds"] = np.clip(arrays["rotor_speeds"], low, high)
         self._state = QuadState(**arrays)
         self.time_s = 0.0
         self._loop = InnerLoopState.initial(self._state.body_rates)
@@ -156,7 +158,6 @@ class Simulator:
                 self._loop,
                 self.dt,
                 gains=self.gains,
-                params=self.params,
                 landed=self._landed,
             )
             self._advance(rotor_command)

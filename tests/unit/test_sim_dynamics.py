@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from gcs.sim_agents import EffectParams, PhysicsContext, ProcessNoise, Simulator, physics_step
-from gcs.sim_agents.aerodynamics import rotor_wrench
+from gcs.sim_agents.aerodynamics import RotorConstants, rotor_wrench
 from gcs.types import GRAVITY_M_S2, QuadState
 from gcs.vehicle import EffectsConfig, VehicleParams, load_vehicle
 
@@ -121,7 +121,7 @@ def test_rotor_drag_opposes_velocity_with_the_gazebo_magnitude():
     params = VehicleParams.repeat(NUSWARM, 1)
     w = NUSWARM.hover_rotor_speed_rad_s
     velocity = np.array([[2.0, -1.0, 0.0]])
-    wrench = rotor_wrench(velocity, np.zeros((1, 3)), np.full((1, 4), w), params=params)
+    wrench = rotor_wrench(velocity, np.zeros((1, 3)), np.full((1, 4), w), rotor=RotorConstants.from_params(params))
     k_drag, k_roll = NUSWARM.rotor.rotor_drag_coefficient, NUSWARM.rotor.rolling_moment_coefficient
     np.testing.assert_allclose(wrench.force[0, :2], -4 * k_drag * w * velocity[0, :2], rtol=1e-12)
     assert wrench.force[0, 2] == pytest.approx(4 * NUSWARM.rotor.motor_constant * w * w, rel=1e-12)
@@ -134,7 +134,7 @@ def test_axial_inflow_reduces_thrust_linearly_to_zero_at_alpha():
     w = np.full((3, 4), 1000.0)
     alpha = NUSWARM.rotor.zero_thrust_airspeed_m_s
     velocity = np.array([[0.0, 0.0, -0.2 * alpha], [0.0, 0.0, 0.5 * alpha], [0.0, 0.0, -1.5 * alpha]])
-    wrench = rotor_wrench(velocity, np.zeros((3, 3)), w, params=params)
+    wrench = rotor_wrench(velocity, np.zeros((3, 3)), w, rotor=RotorConstants.from_params(params))
     static = 4 * NUSWARM.rotor.motor_constant * 1000.0**2
     np.testing.assert_allclose(wrench.force[:, 2], [0.8 * static, 0.5 * static, 0.0], rtol=1e-12)
 
@@ -142,7 +142,9 @@ def test_axial_inflow_reduces_thrust_linearly_to_zero_at_alpha():
 def test_yaw_spin_drags_each_rotor_through_omega_cross_r():
     params = VehicleParams.repeat(NUSWARM, 1)
     w, yaw_rate, arm = 1000.0, 3.0, NUSWARM.layout.arm_length_m
-    wrench = rotor_wrench(np.zeros((1, 3)), np.array([[0.0, 0.0, yaw_rate]]), np.full((1, 4), w), params=params)
+    wrench = rotor_wrench(
+        np.zeros((1, 3)), np.array([[0.0, 0.0, yaw_rate]]), np.full((1, 4), w), rotor=RotorConstants.from_params(params)
+    )
     np.testing.assert_allclose(wrench.force[0, :2], 0.0, atol=1e-15)  # tangential drags cancel
     k_drag = NUSWARM.rotor.rotor_drag_coefficient
     assert wrench.torque[0, 2] == pytest.approx(-4 * k_drag * w * arm * arm * yaw_rate, rel=1e-9)

@@ -10,7 +10,7 @@ import pytest
 from gcs.geometry import euler_from_quat, quat_from_euler, quat_from_yaw
 from gcs.sim_agents import InnerLoopParams, Simulator
 from gcs.sim_agents.inner_loop import attitude_rate_setpoint, limit_tilt
-from gcs.sim_agents.mixer import mix
+from gcs.sim_agents.mixer import MixerParams, mix
 from gcs.types import GRAVITY_M_S2, AttitudeTarget, QuadState
 from gcs.vehicle import VehicleParams, load_vehicle
 
@@ -137,7 +137,7 @@ def test_mixer_gives_up_yaw_before_roll_and_keeps_thrust():
     weight = NUSWARM.mass_kg * GRAVITY_M_S2
     # Roll torque the rotors can serve at this thrust, plus far more yaw torque than they can.
     roll, yaw = 0.05, 0.05
-    result = mix(np.array([weight]), np.array([[roll, 0.0, yaw]]), params)
+    result = mix(np.array([weight]), np.array([[roll, 0.0, yaw]]), MixerParams.from_params(params))
     achieved = params.allocation[0] @ result.rotor_thrusts[0]
     assert achieved[0] == pytest.approx(weight, rel=1e-9)
     assert achieved[1] == pytest.approx(roll, rel=1e-9)
@@ -150,7 +150,7 @@ def test_mixer_gives_up_yaw_before_roll_and_keeps_thrust():
 
 def test_mixer_reduces_thrust_rather_than_roll_at_full_throttle():
     params = VehicleParams.repeat(NUSWARM, 1)
-    result = mix(np.array([NUSWARM.max_thrust_n]), np.array([[0.03, 0.0, 0.0]]), params)
+    result = mix(np.array([NUSWARM.max_thrust_n]), np.array([[0.03, 0.0, 0.0]]), MixerParams.from_params(params))
     achieved = params.allocation[0] @ result.rotor_thrusts[0]
     assert achieved[1] == pytest.approx(0.03, rel=1e-9)
     assert achieved[0] < NUSWARM.max_thrust_n
@@ -160,7 +160,7 @@ def test_unsaturated_mix_is_the_allocation_inverse(rng):
     params = VehicleParams.from_configs([NUSWARM, CRAZYFLIE, IRIS])
     weights = np.array([c.mass_kg * GRAVITY_M_S2 for c in (NUSWARM, CRAZYFLIE, IRIS)])
     torque = rng.normal(size=(3, 3)) * 1e-4
-    result = mix(weights, torque, params)
+    result = mix(weights, torque, MixerParams.from_params(params))
     wrench = np.einsum("nij,nj->ni", params.allocation, result.rotor_thrusts)
     np.testing.assert_allclose(wrench[:, 0], weights, rtol=1e-12)
     np.testing.assert_allclose(wrench[:, 1:], torque, rtol=1e-9, atol=1e-15)
