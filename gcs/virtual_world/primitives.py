@@ -13,6 +13,7 @@ it is built from (Kay & Kajiya 1986 for the box slabs).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -68,6 +69,33 @@ def _quadratic_interval(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> tuple[np
     t1 = (-b - root) / (2.0 * safe_a)
     t2 = (-b + root) / (2.0 * safe_a)
     return np.where(real, t1, np.inf), np.where(real, t2, -np.inf)
+
+
+def _may_hit_disc(origins: np.ndarray, directions: np.ndarray, centers: np.ndarray, radii: np.ndarray) -> np.ndarray:
+    """Broad phase, (M, K) bool: the ray's forward half-line meets the ball (or, for 2D centres,
+    the infinite vertical cylinder) of radius radii around centers (K, D), D = 2 or 3.
+
+    The line misses if the quadratic |w + t d|^2 = r^2 (w = origin - centre) has no real root;
+    a ray starting outside (c > 0) and not approaching the centre (b >= 0) has both roots <= 0.
+    """
+    dims = centers.shape[1]
+    b = np.zeros((origins.shape[0], centers.shape[0]))
+    c = -(radii**2) + np.zeros_like(b)
+    for axis in range(dims):
+        w = origins[:, axis : axis + 1] - centers[:, axis]
+        b += w * directions[:, axis : axis + 1]
+        c += w * w
+    a = np.sum(directions[:, :dims] ** 2, axis=1, keepdims=True)
+    return (b * b - a * c >= 0.0) & ((c <= 0.0) | (b < 0.0))
+
+
+def _narrow_phase(mask: np.ndarray, exact: Callable[[np.ndarray, np.ndarray], np.ndarray]) -> np.ndarray:
+    """(M, K) hit distances: exact(ray_index, obstacle_index) on the pairs the broad phase kept, inf elsewhere."""
+    out = np.full(mask.shape, np.inf)
+    rays, obstacles = np.nonzero(mask)
+    if rays.size:
+        out[rays, obstacles] = exact(rays, obstacles)
+    return out
 
 
 @dataclass(frozen=True, slots=True)
@@ -155,16 +183,20 @@ class Cylinders:
         Directions need not be unit; the result is the ray parameter t (a distance [m] for
         unit directions).
         """
-        o, d = origins[:, None, :], directions[:, None, :]
-        ox, oy = o[..., 0] - self.center_xy_m[:, 0], o[..., 1] - self.center_xy_m[:, 1]
-        a = d[..., 0] ** 2 + d[..., 1] ** 2
-        b = 2.0 * (ox * d[..., 0] + oy * d[..., 1])
-        c = ox * ox + oy * oy - self.radius_m**2
-        t_side_in, t_side_out = _quadratic_interval(np.broadcast_to(a, c.shape), b, c)
+        mask = _may_hit_disc(origins, directions, self.center_xy_m, self.radius_m)
+        return _narrow_phase(mask, lambda m, k: self._ray_pairs(origins[m], directions[m], k))
+
+    def _ray_pairs(self, o: np.ndarray, d: np.ndarray, k: np.ndarray) -> np.ndarray:
+        """Hit distance of ray i (o[i], d[i]) with cylinder k[i], shapes (P, 3), (P, 3), (P,) -> (P,)."""
+        ox, oy = o[:, 0] - self.center_xy_m[k, 0], o[:, 1] - self.center_xy_m[k, 1]
+        a = d[:, 0] ** 2 + d[:, 1] ** 2
+        b = 2.0 * (ox * d[:, 0] + oy * d[:, 1])
+        c = ox * ox + oy * oy - self.radius_m[k] ** 2
+        t_side_in, t_side_out = _quadratic_interval(a, b, c)
         vertical = a < _PARALLEL_EPS
         t_side_in = np.where(vertical, np.where(c <= 0.0, -np.inf, np.inf), t_side_in)
         t_side_out = np.where(vertical, np.where(c <= 0.0, np.inf, -np.inf), t_side_out)
-        t_z_in, t_z_out = _slab(o[..., 2], d[..., 2], self.z_min_m, self.z_max_m)
+        t_z_in, t_z_out = _slab(o[:, 2], d[:, 2], self.z_min_m[k], self.z_max_m[k])
         return _first_hit(np.maximum(t_side_in, t_z_in), np.minimum(t_side_out, t_z_out))
 
 
@@ -244,9 +276,15 @@ class Boxes:
 
     def ray_distance(self, origins: np.ndarray, directions: np.ndarray) -> np.ndarray:
         """Distance along rays to each box, (M, K); 0 inside, inf on a miss (see Cylinders.ray_distance)."""
-        o = self._to_local(origins[:, None, :], slice(None), translate=True)
-        d = self._to_local(directions[:, None, :], slice(None), translate=False)
-        t_low, t_high = _slab(o, d, -self.half_size_m, self.half_size_m)
+        bounding_radius = np.linalg.norm(self.half_size_m, axis=1)
+        mask = _may_hit_disc(origins, directions, self.center_m, bounding_radius)
+        return _narrow_phase(mask, lambda m, k: self._ray_pairs(origins[m], directions[m], k))
+
+    def _ray_pairs(self, o: np.ndarray, d: np.ndarray, k: np.ndarray) -> np.ndarray:
+        """Hit distance of ray i with box k[i], shapes (P, 3), (P, 3), (P,) -> (P,)."""
+        local_o = self._to_local(o, k, translate=True)
+        local_d = self._to_local(d, k, translate=False)
+        t_low, t_high = _slab(local_o, local_d, -self.half_size_m[k], self.half_size_m[k])
         return _first_hit(t_low.max(axis=-1), t_high.min(axis=-1))
 
 
@@ -302,10 +340,13 @@ class Spheres:
 
     def ray_distance(self, origins: np.ndarray, directions: np.ndarray) -> np.ndarray:
         """Distance along rays to each sphere, (M, K); 0 inside, inf on a miss (see Cylinders.ray_distance)."""
-        o = origins[:, None, :] - self.center_m
-        d = directions[:, None, :]
-        a = np.broadcast_to(np.sum(d * d, axis=-1), o.shape[:-1])
-        b = 2.0 * np.sum(o * d, axis=-1)
-        c = np.sum(o * o, axis=-1) - self.radius_m**2
-        t_in, t_out = _quadratic_interval(a, b, c)
+        mask = _may_hit_disc(origins, directions, self.center_m, self.radius_m)
+        return _narrow_phase(mask, lambda m, k: self._ray_pairs(origins[m], directions[m], k))
+
+    def _ray_pairs(self, o: np.ndarray, d: np.ndarray, k: np.ndarray) -> np.ndarray:
+        """Hit distance of ray i with sphere k[i], shapes (P, 3), (P, 3), (P,) -> (P,)."""
+        w = o - self.center_m[k]
+        t_in, t_out = _quadratic_interval(
+            np.sum(d * d, axis=1), 2.0 * np.sum(w * d, axis=1), np.sum(w * w, axis=1) - self.radius_m[k] ** 2
+        )
         return _first_hit(t_in, t_out)
