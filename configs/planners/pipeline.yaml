@@ -1,0 +1,22 @@
+# Gestelt pipeline (DESIGN §4): A* on the inflated voxel grid -> shortcut -> safe flight
+# corridor (axis-aligned boxes) -> minimum-jerk back-end; EGO-Swarm-style checks against the
+# other agents' broadcast trajectories, priorities by agent id. Units in the field names.
+planner: pipeline
+resolution_m: 0.2              # grid cell edge [m]
+safety_margin_m: 0.25          # inflation beyond the largest agent radius [m] (>= half a cell diagonal)
+min_altitude_m: 0.3            # cells below this height are ground [m]
+clearance_weight: 0.2          # A* cost x (1 + w) at zero clearance beyond the inflation [-]
+clearance_reference_m: 0.4     # clearance beyond the inflation where the extra cost vanishes [m]
+max_speed_m_s: 2.0             # back-end speed limit [m/s]
+max_acceleration_m_s2: 3.0     # back-end acceleration limit [m/s^2]
+time_factor: 1.3               # stretch of the trapezoid time allocation [-]
+corridor_growth_m: 1.0         # how far a corridor box may grow beyond its seed [m]
+max_expansions: 150000         # A* budget [cells]
+goal_tolerance_m: 0.2          # REACHED within this distance [m]
+stray_threshold_m: 1.0         # replan from the measured state beyond this tracking error [m]
+inter_agent_margin_m: 0.3      # added to r_i + r_j in trajectory conflict checks [m]
+conflict_horizon_s: 4.0        # how far ahead trajectories are compared [s]
+conflict_dt_s: 0.1             # sampling step of the comparison [s]
+retime_factors: [1.5, 2.2]     # slower re-timings tried before a detour [-]
+detour: true                   # replan around the conflicting agent's predicted positions
+retry_interval_s: 1.0          # NO_PATH / stopped agents retry this often [s]

@@ -1,0 +1,194 @@
+"""A* on a 26-connected voxel grid (the front-end of the Gestelt pipeline, DESIGN §4).
+
+Moves go to any of the 26 neighbours; a move is allowed only if every cell of the
+bounding box of the two cells is free (no corner cutting), so the straight segment between
+consecutive path cells never crosses an occupied cell. The cost of a move is its length
+[m] times the mean of the two cells' cost factors (>= 1, larger near obstacles: the
+clearance cost). The heuristic is the 3-D octile distance [m], a lower bound of the length
+of any 26-connected path and consistent, so the result is optimal (Hart, Nilsson and
+Raphael 1968). Ties in f are broken towards smaller h, which keeps the search narrow in
+open space.
+
+The search is plain Python over flat indices of the padded grid (heapq); `SearchGrid`
+precomputes per-cell move masks, cost factors and flat offsets once per map.
+"""
+
+from __future__ import annotations
+
+import heapq
+import itertools
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from gcs.planning.grid import NEIGHBOUR_OFFSETS
+
+_SQRT2 = math.sqrt(2.0)
+_SQRT3 = math.sqrt(3.0)
+
+
+def octile_distance(a: tuple[int, int, int], b: tuple[int, int, int]) -> float:
+    """Length of the shortest 26-connected path between two cells [cells]."""
+    d = sorted((abs(a[0] - b[0]), abs(a[1] - b[1]), abs(a[2] - b[2])))
+    return (_SQRT3 - _SQRT2) * d[0] + (_SQRT2 - 1.0) * d[1] + d[2]
+
+
+def _move_masks(padded_free: np.ndarray) -> np.ndarray:
+    """Bit k set where move NEIGHBOUR_OFFSETS[k] is allowed from the cell (no corner cutting), int64 (padded shape)."""
+    sx, sy, sz = padded_free.shape
+    inner = (slice(1, sx - 1), slice(1, sy - 1), slice(1, sz - 1))
+
+    def shifted(offset: tuple[int, ...]) -> np.ndarray:
+        return padded_free[1 + offset[0] : sx - 1 + offset[0], 1 + offset[1] : sy - 1 + offset[1],
+                           1 + offset[2] : sz - 1 + offset[2]]  # fmt: skip
+
+    masks = np.zeros(padded_free.shape, dtype=np.int64)
+    centre = padded_free[inner]
+    for bit, offset in enumerate(NEIGHBOUR_OFFSETS):
+        allowed = centre.copy()
+        axes = np.flatnonzero(offset)
+        for subset_size in range(1, axes.size + 1):
+            for subset in itertools.combinations(axes, subset_size):
+                partial = np.zeros(3, dtype=int)
+                partial[list(subset)] = offset[list(subset)]
+                allowed &= shifted(tuple(partial))
+        masks[inner] |= allowed.astype(np.int64) << bit
+    return masks
+
+
+@dataclass(eq=False)
+class SearchGrid:
+    """A grid prepared for repeated searches: padded flat arrays and move tables.
+
+    Args:
+        free: (X, Y, Z) bool, True where the agent's centre may be.
+        resolution_m: cell edge [m].
+        cost_factor: optional (X, Y, Z) float >= 1 multiplying the length of moves through a cell.
+    """
+
+    free: np.ndarray
+    resolution_m: float
+    cost_factor: np.ndarray | None = None
+    _mask: list[int] = field(init=False, repr=False)
+    _cost: list[float] = field(init=False, repr=False)
+    _moves: dict[int, tuple[tuple[int, float], ...]] = field(init=False, repr=False, default_factory=dict)
+    _strides: tuple[int, int] = field(init=False, repr=False)
+    _offsets: list[int] = field(init=False, repr=False)
+    _lengths: list[float] = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        padded = np.pad(self.free, 1, constant_values=False)
+        _, sy, sz = padded.shape
+        self._strides = (sy * sz, sz)
+        self._mask = _move_masks(padded).ravel().tolist()
+        cost = np.ones(padded.shape)
+        if self.cost_factor is not None:
+            if np.any(self.cost_factor < 1.0):
+                raise ValueError("cost_factor must be >= 1 everywhere (else the heuristic is not admissible)")
+            cost[1:-1, 1:-1, 1:-1] = self.cost_factor
+        self._cost = cost.ravel().tolist()
+        self._offsets = [int(o[0] * self._strides[0] + o[1] * self._strides[1] + o[2]) for o in NEIGHBOUR_OFFSETS]
+        self._lengths = [float(np.linalg.norm(o)) * self.resolution_m for o in NEIGHBOUR_OFFSETS]
+
+    def flat(self, cell: tuple[int, int, int]) -> int:
+        """Flat index in the padded grid of an unpadded cell (i, j, k)."""
+        return (cell[0] + 1) * self._strides[0] + (cell[1] + 1) * self._strides[1] + cell[2] + 1
+
+    def cell(self, flat: int) -> tuple[int, int, int]:
+        """Unpadded cell (i, j, k) of a flat padded index."""
+        i, rest = divmod(flat, self._strides[0])
+        j, k = divmod(rest, self._strides[1])
+        return i - 1, j - 1, k - 1
+
+    def _moves_of(self, mask: int) -> tuple[tuple[int, float], ...]:
+        moves = self._moves.get(mask)
+        if moves is None:
+            moves = tuple((self._offsets[b], self._lengths[b]) for b in range(26) if mask >> b & 1)
+            self._moves[mask] = moves
+        return moves
+
+    def search(
+        self,
+        start: tuple[int, int, int],
+        goal: tuple[int, int, int],
+        *,
+        max_expansions: int = 200_000,
+        blocked: set[int] | frozenset[int] = frozenset(),
+    ) -> tuple[list[tuple[int, int, int]] | None, float, int]:
+        """Optimal path from `start` to `goal` (unpadded cells).
+
+        Args:
+            start: start cell; must be free.
+            goal: goal cell; must be free.
+            max_expansions: give up after expanding this many cells.
+            blocked: flat padded indices treated as occupied for this search only.
+
+        Returns:
+            (cells from start to goal or None, path cost [m], expansions made).
+        """
+        if not (self.free[start] and self.free[goal]):
+            return None, math.inf, 0
+        s, g = self.flat(start), self.flat(goal)
+        if g in blocked:
+            return None, math.inf, 0
+        res = self.resolution_m
+        # Goal coordinates in the padded grid; the heuristic is inlined below for speed.
+        gi, gj, gk = goal[0] + 1, goal[1] + 1, goal[2] + 1
+        sxy, sz = self._strides
+        cost, mask, moves_of = self._cost, self._mask, self._moves_of
+        c3, c2 = (_SQRT3 - _SQRT2) * res, (_SQRT2 - 1.0) * res
+        h0 = octile_distance(start, goal) * res
+        size = len(cost)
+        best = [math.inf] * size
+        parent = [-1] * size
+        closed = bytearray(size)
+        for cell in blocked:
+            if 0 <= cell < size:
+                closed[cell] = 1
+        best[s] = 0.0
+        heap = [(h0, h0, s)]
+        push, pop = heapq.heappush, heapq.heappop
+        expansions = 0
+        while heap:
+            _, _, node = pop(heap)
+            if closed[node]:
+                continue
+            if node == g:
+                return self._unwind(parent, g), best[g], expansions
+            closed[node] = 1
+            expansions += 1
+            if expansions > max_expansions:
+                break
+            g_node = best[node]
+            c_node = 0.5 * cost[node]
+            for offset, length in moves_of(mask[node]):
+                nxt = node + offset
+                if closed[nxt]:
+                    continue
+                tentative = g_node + length * (c_node + 0.5 * cost[nxt])
+                if tentative < best[nxt]:
+                    best[nxt] = tentative
+                    parent[nxt] = node
+                    i, rest = divmod(nxt, sxy)
+                    j, k = divmod(rest, sz)
+                    a = i - gi if i > gi else gi - i
+                    b = j - gj if j > gj else gj - j
+                    c = k - gk if k > gk else gk - k
+                    if a < b:
+                        a, b = b, a
+                    if b < c:
+                        b, c = c, b
+                        if a < b:
+                            a, b = b, a
+                    h = c3 * c + c2 * b + res * a
+                    push(heap, (tentative + h, h, nxt))
+        return None, math.inf, expansions
+
+    def _unwind(self, parent: list[int], goal: int) -> list[tuple[int, int, int]]:
+        path = []
+        node = goal
+        while node != -1:
+            path.append(self.cell(node))
+            node = parent[node]
+        return path[::-1]

@@ -1,0 +1,141 @@
+"""Back-end of the pipeline: a minimum-jerk trajectory kept inside the corridor and the limits.
+
+Iterative refinement in the manner of Richter, Bry and Roy (2016, "Polynomial trajectory
+planning for aggressive quadrotor flight", §3-4): allocate segment times from the speed
+and acceleration limits (a trapezoid profile per straight piece, stretched by
+`time_factor`), solve the minimum-jerk polynomial through the corridor waypoints, sample
+it, then
+
+- where a sample leaves the corridor (or comes closer than the agent radius to an
+  obstacle), split that segment at its midpoint: the midpoint lies on the straight piece,
+  inside its box, and pulls the curve back towards the piece;
+- where speed or acceleration exceed the limits, stretch all durations by
+  max(v / v_max, sqrt(a / a_max)) (time scaling by k divides speeds by k and accelerations
+  by k^2);
+
+until the samples pass or `max_iterations` is used up (then no trajectory: the caller
+stops the agent and retries).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from gcs.planning.corridor import Corridor
+from gcs.planning.trajectory import Polynomial, evaluate, minimum_jerk_from_state, trapezoid_durations
+from gcs.virtual_world.world import World
+
+_LIMIT_SLACK = 1.02
+"""Tolerated overshoot of the speed and acceleration limits before re-timing [-]."""
+_STRETCH_MARGIN = 1.05
+"""Extra stretch on top of the ratio that the limit violation asks for [-]."""
+_MIN_DURATION_S = 0.05
+"""Shortest segment duration [s] (keeps the linear system well conditioned)."""
+
+
+@dataclass(frozen=True, slots=True)
+class BackendLimits:
+    """Limits and tolerances of the back-end.
+
+    Attributes:
+        max_speed_m_s: |v| limit [m/s].
+        max_acceleration_m_s2: |a| limit [m/s^2].
+        time_factor: stretch of the trapezoid time allocation [-] (>= 1).
+        check_dt_s: sampling step of the checks [s].
+        max_iterations: refinement rounds before giving up.
+        min_clearance_m: smallest exact distance from a sample to an obstacle [m] (the agent radius).
+    """
+
+    max_speed_m_s: float
+    max_acceleration_m_s2: float
+    time_factor: float = 1.3
+    check_dt_s: float = 0.05
+    max_iterations: int = 10
+    min_clearance_m: float = 0.0
+
+
+def _segment_of(knots: np.ndarray, t: np.ndarray) -> np.ndarray:
+    return np.clip(np.searchsorted(knots, t, side="right") - 1, 0, knots.shape[0] - 2)
+
+
+def fit_in_corridor(
+    corridor: Corridor,
+    start_velocity: np.ndarray,
+    start_acceleration: np.ndarray,
+    start_time_s: float,
+    limits: BackendLimits,
+    world: World,
+    *,
+    skip_corridor_until_s: float = 0.0,
+    skip_corridor_last_s: float = 0.0,
+) -> Polynomial | None:
+    """A trajectory from corridor.waypoints_m[0] (moving) to the last waypoint (at rest), or None.
+
+    Args:
+        corridor: waypoints (M + 1, 3) and boxes (M, 2, 3) [m].
+        start_velocity: [m/s] (3,). start_acceleration: [m/s^2] (3,).
+        start_time_s: absolute time of the first waypoint [s].
+        limits: see `BackendLimits`.
+        world: for the exact clearance check of the samples.
+        skip_corridor_until_s: time after the start [s] during which samples may lie outside
+            the corridor (the agent starts inside an inflated zone and leaves it).
+        skip_corridor_last_s: the same for the final seconds (a goal inside the inflated zone but
+            clear of the obstacle by the agent radius). The exact clearance check always applies.
+    """
+    waypoints = corridor.waypoints_m.copy()
+    box_of_segment = np.arange(waypoints.shape[0] - 1)
+    lengths = np.linalg.norm(np.diff(waypoints, axis=0), axis=1)
+    durations = np.maximum(
+        limits.time_factor * trapezoid_durations(lengths, limits.max_speed_m_s, limits.max_acceleration_m_s2),
+        _MIN_DURATION_S,
+    )
+    for _ in range(limits.max_iterations):
+        coefficients = minimum_jerk_from_state(waypoints, durations, start_velocity, start_acceleration)
+        knots = start_time_s + np.concatenate([[0.0], np.cumsum(durations)])
+        t = np.arange(start_time_s, knots[-1], limits.check_dt_s)
+        t = np.append(t, knots[-1])
+        p, v, a = (x[:, 0] for x in evaluate(coefficients[None], knots[None], t, derivatives=3))
+        segment = _segment_of(knots, t)
+        boxes = corridor.boxes_m[box_of_segment[segment]]
+        inside = np.all((p >= boxes[:, 0] - 1e-9) & (p <= boxes[:, 1] + 1e-9), axis=1)
+        inside |= corridor.contains(p)
+        inside |= (t - start_time_s < skip_corridor_until_s) | (knots[-1] - t < skip_corridor_last_s)
+        inside &= world.distance(p) >= limits.min_clearance_m
+        if not np.all(inside):
+            bad = np.unique(segment[~inside])
+            midpoints = 0.5 * (waypoints[bad] + waypoints[bad + 1])
+            waypoints = np.insert(waypoints, bad + 1, midpoints, axis=0)
+            box_of_segment = np.insert(box_of_segment, bad + 1, box_of_segment[bad])
+            durations = np.insert(durations, bad + 1, 0.5 * durations[bad])
+            durations[bad + np.arange(bad.size)] *= 0.5
+            durations = np.maximum(durations, _MIN_DURATION_S)
+            continue
+        speed_ratio = float(np.max(np.linalg.norm(v, axis=1))) / limits.max_speed_m_s
+        accel_ratio = float(np.max(np.linalg.norm(a, axis=1))) / limits.max_acceleration_m_s2
+        if speed_ratio > _LIMIT_SLACK or accel_ratio > _LIMIT_SLACK:
+            durations *= _STRETCH_MARGIN * max(speed_ratio, np.sqrt(accel_ratio), 1.0)
+            continue
+        return Polynomial(coefficients, knots)
+    return None
+
+
+def braking(
+    position: np.ndarray,
+    velocity: np.ndarray,
+    acceleration: np.ndarray,
+    start_time_s: float,
+    max_acceleration_m_s2: float,
+) -> Polynomial:
+    """Come to rest from a moving state along the current direction of travel (one quintic segment).
+
+    The stop point is p + v T / 2 with T = 2 |v| / a_max (+ a short floor), the distance a
+    constant deceleration would need; used when no valid plan exists so the agent holds.
+    """
+    speed = float(np.linalg.norm(velocity))
+    duration = max(2.0 * speed / max_acceleration_m_s2, 0.3)
+    end = position + 0.5 * duration * velocity
+    waypoints = np.stack([position, end])
+    coefficients = minimum_jerk_from_state(waypoints, np.array([duration]), velocity, acceleration)
+    return Polynomial(coefficients, np.array([start_time_s, start_time_s + duration]))

@@ -1,0 +1,327 @@
+"""The Gestelt planner pipeline (DESIGN §4): A* -> shortcut -> safe flight corridor -> minimum-jerk back-end.
+
+Per agent that needs a plan (new goal, collision ahead on its trajectory, strayed from its
+reference, or retrying after NO_PATH / a stop): A* on the inflated grid (with a clearance
+cost), shortcutting, one free box per straight piece, and a minimum-jerk trajectory fitted
+inside the boxes and the speed/acceleration limits (`gcs.planning.backend`). Every agent's
+latest trajectory is *broadcast* in a `TrajectoryBank`; a new trajectory is checked against
+the others' in time (EGO-Swarm style, Zhou et al. 2021: sampled positions at the same
+instants, conflict below r_i + r_j + margin).
+
+Priorities (decentralised, by agent id): a moving agent yields to moving agents with a
+lower id and to every stationary agent (reached, idle, inactive, static, holding); lower
+ids ignore the moving higher ids, which replan around them. A conflict is resolved by
+re-timing (flying slower delays the arrival at the conflict), then by a local detour (the
+other agent's predicted positions around the conflict become blocked cells for one A*
+search), else the agent brakes to a stop and retries at the next update.
+
+Unreachable goals give NO_PATH with a hold (never a straight line through an obstacle);
+goals inside an obstacle or outside the geofence give REJECTED with the reason.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Annotated, Literal
+
+import numpy as np
+from pydantic import Field
+
+from gcs.planning.backend import BackendLimits, braking, fit_in_corridor
+from gcs.planning.base import Planner, PlanningInput, PlanStatus, PlanUpdate
+from gcs.planning.config import NonNegativeFloat, PlannerConfig, PositiveFloat
+from gcs.planning.goals import check_goal
+from gcs.planning.grid import PlanningGrid
+from gcs.planning.pipeline_search import AgentSearch
+from gcs.planning.trajectory import Polynomial, TrajectoryBank
+from gcs.types import TrajectorySample
+from gcs.virtual_world.world import World
+
+_GOAL_CHANGE_M = 1e-6
+"""Goal moves smaller than this [m] are not a new goal."""
+
+
+class PipelineConfig(PlannerConfig):
+    """Parameters of the `pipeline` planner (configs/planners/pipeline.yaml)."""
+
+    planner: Literal["pipeline"] = "pipeline"
+    resolution_m: PositiveFloat = 0.2
+    safety_margin_m: NonNegativeFloat = 0.25
+    """Obstacle inflation beyond the largest agent radius [m]; covers half a cell diagonal and tracking error."""
+    min_altitude_m: NonNegativeFloat = 0.3
+    clearance_weight: NonNegativeFloat = 1.0
+    """Extra cost per metre of path at zero clearance beyond the inflation [-] (A* clearance cost)."""
+    clearance_reference_m: PositiveFloat = 0.6
+    """Clearance beyond the inflation [m] from which moves cost only their length."""
+    max_speed_m_s: PositiveFloat = 2.0
+    max_acceleration_m_s2: PositiveFloat = 3.0
+    time_factor: Annotated[float, Field(ge=1.0, allow_inf_nan=False)] = 1.3
+    """Stretch of the trapezoid time allocation of the back-end [-]."""
+    corridor_growth_m: NonNegativeFloat = 1.0
+    max_expansions: int = Field(default=150_000, gt=0)
+    goal_tolerance_m: PositiveFloat = 0.2
+    stray_threshold_m: PositiveFloat = 1.0
+    """Replan from the measured state when the agent is this far from its reference [m]."""
+    inter_agent_margin_m: NonNegativeFloat = 0.3
+    """Added to r_i + r_j in the trajectory conflict check [m]."""
+    conflict_horizon_s: PositiveFloat = 4.0
+    conflict_dt_s: PositiveFloat = 0.1
+    retime_factors: tuple[PositiveFloat, ...] = (1.5, 2.2)
+    detour: bool = True
+    retry_interval_s: PositiveFloat = 1.0
+    """How often agents in NO_PATH or stopped retry [s]."""
+
+
+_STOPPED = "stopped"
+
+
+class PipelinePlanner(Planner):
+    """Gestelt-style planning pipeline for N agents with decentralised, priority-based avoidance.
+
+    Args:
+        world: the virtual world.
+        config: validated parameters.
+        count: number of agents N.
+        seed: unused (the pipeline is deterministic); accepted for the common constructor.
+    """
+
+    name = "pipeline"
+
+    def __init__(self, world: World, config: PipelineConfig, *, count: int, seed: int = 0) -> None:
+        self.world = world
+        self.config = config
+        self.count = count
+        self._search: AgentSearch | None = None
+        self._inflation_m = -1.0
+        self._bank: TrajectoryBank | None = None
+        self._status = np.full(count, PlanStatus.IDLE, dtype=np.int64)
+        self._messages = [""] * count
+        self._goal = np.full((count, 3), np.nan)
+        self._retry_at_s = np.full(count, np.inf)
+        self._time_s = 0.0
+        self.replan_durations_s: list[float] = []
+        """Wall-clock time of every single-agent replan [s] (for benchmarks)."""
+
+    # -- grid and limits ------------------------------------------------------------------------------
+    def _ensure_search(self, radius: np.ndarray) -> AgentSearch:
+        inflation = float(np.max(radius)) + self.config.safety_margin_m
+        if self._search is None or inflation > self._inflation_m + 1e-9:
+            grid = PlanningGrid.build(
+                self.world,
+                resolution_m=self.config.resolution_m,
+                inflation_m=inflation,
+                min_altitude_m=self.config.min_altitude_m,
+            )
+            self._search = AgentSearch(
+                self.world,
+                grid,
+                clearance_weight=self.config.clearance_weight,
+                clearance_reference_m=self.config.clearance_reference_m,
+                corridor_growth_m=self.config.corridor_growth_m,
+                max_expansions=self.config.max_expansions,
+            )
+            self._inflation_m = inflation
+        return self._search
+
+    def _limits(self, radius: float, time_factor: float) -> BackendLimits:
+        c = self.config
+        return BackendLimits(
+            max_speed_m_s=c.max_speed_m_s,
+            max_acceleration_m_s2=c.max_acceleration_m_s2,
+            time_factor=time_factor,
+            min_clearance_m=radius,
+        )
+
+    @property
+    def grid(self) -> PlanningGrid | None:
+        """The planning grid (built at the first update), for drawing and tests."""
+        return None if self._search is None else self._search.grid
+
+    # -- conflicts ------------------------------------------------------------------------------------
+    def _horizon(self, time_s: float) -> np.ndarray:
+        return time_s + np.arange(0.0, self.config.conflict_horizon_s, self.config.conflict_dt_s)
+
+    def _conflicts(self, inputs: PlanningInput, stationary: np.ndarray, planned: np.ndarray) -> np.ndarray:
+        """(N, N) bool: agent i's trajectory comes too close to agent j's, and i must yield to j."""
+        assert self._bank is not None
+        times = self._horizon(inputs.time_s)
+        positions = planned[None] if times.size == 0 else self._bank.positions(times)  # (T, N, 3)
+        gap = np.linalg.norm(positions[:, :, None, :] - positions[:, None, :, :], axis=-1)
+        limit = inputs.radius[:, None] + inputs.radius[None, :] + self.config.inter_agent_margin_m
+        already_close = gap[0] < limit
+        too_close = np.any(gap[1:] < limit, axis=0) & ~already_close
+        index = np.arange(self.count)
+        yields = (index[None, :] < index[:, None]) | stationary[None, :]
+        return too_close & yields & (index[:, None] != index[None, :])
+
+    def _candidate_conflicts(
+        self, agent: int, polynomial: Polynomial, inputs: PlanningInput, stationary: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Agents (K,) the candidate conflicts with and the times [s] (K,) of the first conflict."""
+        assert self._bank is not None
+        times = self._horizon(inputs.time_s)
+        own = polynomial.sample(times)[0]  # (T, 3)
+        others = self._bank.positions(times)  # (T, N, 3)
+        gap = np.linalg.norm(others - own[:, None, :], axis=-1)
+        limit = inputs.radius[agent] + inputs.radius + self.config.inter_agent_margin_m
+        index = np.arange(self.count)
+        relevant = ((index < agent) | stationary) & (index != agent)
+        close = (gap < limit) & relevant & ~(gap[0] < limit)
+        hit = np.flatnonzero(np.any(close, axis=0))
+        first = times[np.argmax(close[:, hit], axis=0)] if hit.size else np.zeros(0)
+        return hit, first
+
+    # -- planning one agent ---------------------------------------------------------------------------
+    def _plan_agent(self, agent: int, inputs: PlanningInput, start: list[np.ndarray], stationary: np.ndarray) -> None:
+        assert self._search is not None and self._bank is not None
+        search, radius = self._search, float(inputs.radius[agent])
+        p, v, a = start
+        others = np.flatnonzero(stationary & (np.arange(self.count) != agent))
+        keep_out = radius + inputs.radius[others] + self.config.inter_agent_margin_m if others.size else np.zeros(0)
+        blocked: set[int] = set()
+        for j, r in zip(others, keep_out, strict=True):
+            blocked |= search.blocked_cells(inputs.position[j][None], float(r))
+        goal = self._goal[agent]
+        factors = (self.config.time_factor, *(self.config.time_factor * f for f in self.config.retime_factors))
+        outcome = search.plan(p, v, a, inputs.time_s, goal, self._limits(radius, factors[0]), blocked)
+        if outcome.polynomial is None:
+            self._stop(agent, inputs, start, outcome.status, outcome.message)
+            return
+        candidate = outcome.polynomial
+        hit, when = self._candidate_conflicts(agent, candidate, inputs, stationary)
+        for factor in factors[1:]:
+            if hit.size == 0 or outcome.corridor is None:
+                break
+            retimed = fit_in_corridor(outcome.corridor, v, a, inputs.time_s, self._limits(radius, factor), self.world)
+            if retimed is not None:
+                candidate = retimed
+                hit, when = self._candidate_conflicts(agent, candidate, inputs, stationary)
+        if hit.size and self.config.detour:
+            detour_blocked = set(blocked)
+            for j, t_hit in zip(hit, when, strict=True):
+                window = np.linspace(t_hit - 1.0, t_hit + 1.0, 9)
+                predicted = self._bank.positions(np.maximum(window, inputs.time_s))[:, j]
+                r = radius + float(inputs.radius[j]) + self.config.inter_agent_margin_m
+                detour_blocked |= search.blocked_cells(predicted, r)
+            detour = search.plan(p, v, a, inputs.time_s, goal, self._limits(radius, factors[0]), detour_blocked)
+            if detour.polynomial is not None:
+                d_hit, _ = self._candidate_conflicts(agent, detour.polynomial, inputs, stationary)
+                if d_hit.size == 0:
+                    candidate, hit = detour.polynomial, d_hit
+        if hit.size:
+            names = ", ".join(str(int(j)) for j in hit)
+            self._stop(agent, inputs, start, PlanStatus.TRACKING, f"waiting for agent(s) {names}")
+            return
+        self._bank.set(agent, candidate)
+        self._status[agent] = PlanStatus.TRACKING
+        self._messages[agent] = ""
+        self._retry_at_s[agent] = np.inf
+
+    def _stop(self, agent: int, inputs: PlanningInput, start: list[np.ndarray], status: int, message: str) -> None:
+        """Hold: brake to rest from the current reference state and retry later."""
+        assert self._bank is not None
+        p, v, a = start
+        if float(np.linalg.norm(v)) < 1e-3:
+            self._bank.set(agent, Polynomial.hold(p, inputs.time_s))
+        else:
+            self._bank.set(agent, braking(p, v, a, inputs.time_s, self.config.max_acceleration_m_s2))
+        self._status[agent] = status
+        self._messages[agent] = message or _STOPPED
+        self._retry_at_s[agent] = inputs.time_s + self.config.retry_interval_s
+
+    def _hold(self, agent: int, position: np.ndarray, time_s: float, status: int, message: str) -> None:
+        assert self._bank is not None
+        self._bank.set(agent, Polynomial.hold(position, time_s))
+        self._status[agent] = status
+        self._messages[agent] = message
+        self._retry_at_s[agent] = np.inf
+
+    # -- the Planner interface ------------------------------------------------------------------------
+    def update(self, inputs: PlanningInput) -> PlanUpdate:
+        """Validate new goals, detect invalidated trajectories and replan those agents (see module doc)."""
+        if inputs.count != self.count:
+            raise ValueError(f"planner built for {self.count} agents, got inputs for {inputs.count}")
+        t = float(inputs.time_s)
+        self._time_s = t
+        if self._bank is None:
+            self._bank = TrajectoryBank(inputs.position, t)
+            self._bank.yaw = np.asarray(inputs.yaw, dtype=float).copy()
+        self._ensure_search(inputs.radius)
+        bank = self._bank
+        static = inputs.static if inputs.static.size else np.zeros(self.count, dtype=bool)
+        controlled = np.asarray(inputs.active, dtype=bool) & ~static
+        reference = bank.sample(t)
+        end_time = bank.end_time_s()
+        replanned = np.zeros(self.count, dtype=bool)
+        need = np.zeros(self.count, dtype=bool)
+        stray = np.linalg.norm(inputs.position - reference.position, axis=1) > self.config.stray_threshold_m
+        for i in range(self.count):
+            goal = np.asarray(inputs.goal[i], dtype=float)
+            if not controlled[i] or not np.all(np.isfinite(goal)):
+                was_idle = self._status[i] == PlanStatus.IDLE and not np.any(np.isfinite(self._goal[i]))
+                self._goal[i] = np.nan
+                if not controlled[i]:
+                    self._hold(i, inputs.position[i], t, PlanStatus.IDLE, "not controlled by the planner")
+                elif not was_idle:
+                    self._stop(i, inputs, self._start(i, reference, inputs, False), PlanStatus.IDLE, "no goal")
+                    self._retry_at_s[i] = np.inf
+                replanned[i] = not was_idle
+                continue
+            if not np.all(np.isfinite(self._goal[i])) or np.linalg.norm(goal - self._goal[i]) > _GOAL_CHANGE_M:
+                self._goal[i] = goal
+                reason = check_goal(self.world, goal, float(inputs.radius[i]))
+                if reason is not None:
+                    self._stop(i, inputs, self._start(i, reference, inputs, False), PlanStatus.REJECTED, reason)
+                    self._retry_at_s[i] = np.inf
+                    replanned[i] = True
+                else:
+                    need[i] = True
+                continue
+            status = self._status[i]
+            if status == PlanStatus.REJECTED:
+                continue
+            if np.isfinite(self._retry_at_s[i]):
+                need[i] = t >= self._retry_at_s[i]
+            elif status == PlanStatus.TRACKING:
+                need[i] = bool(stray[i])
+                close = np.linalg.norm(inputs.position[i] - goal) <= self.config.goal_tolerance_m
+                if not need[i] and t >= end_time[i] and close:
+                    self._status[i] = PlanStatus.REACHED
+        stationary = ~controlled | np.isin(
+            self._status, [PlanStatus.IDLE, PlanStatus.REACHED, PlanStatus.NO_PATH, PlanStatus.REJECTED]
+        )
+        moving = controlled & (self._status == PlanStatus.TRACKING) & ~np.isfinite(self._retry_at_s)
+        need |= moving & np.any(self._conflicts(inputs, stationary, reference.position), axis=1)
+        for agent in np.flatnonzero(need).tolist():
+            began = time.perf_counter()
+            self._plan_agent(agent, inputs, self._start(agent, reference, inputs, bool(stray[agent])), stationary)
+            self.replan_durations_s.append(time.perf_counter() - began)
+            replanned[agent] = True
+            stationary[agent] = self._status[agent] != PlanStatus.TRACKING
+        return PlanUpdate(status=self._status.copy(), messages=tuple(self._messages), replanned=replanned)
+
+    @staticmethod
+    def _start(agent: int, reference: TrajectorySample, inputs: PlanningInput, strayed: bool) -> list[np.ndarray]:
+        """Start state of a replan: the current reference (continuity), or the measured state if strayed."""
+        if strayed:
+            return [inputs.position[agent].copy(), inputs.velocity[agent].copy(), np.zeros(3)]
+        return [reference.position[agent], reference.velocity[agent], reference.acceleration[agent]]
+
+    def sample(self, time_s: float) -> TrajectorySample:
+        """References of all agents at `time_s` [s], arrays (N, 3) / (N,), one vectorized evaluation."""
+        if self._bank is None:
+            raise RuntimeError("call update() before sample(): the planner has not seen the agents yet")
+        return self._bank.sample(time_s)
+
+    def preview(self, agent: int, horizon_s: float = 5.0, points: int = 50) -> np.ndarray:
+        """Planned positions (points, 3) [m] of one agent from the last update on."""
+        if self._bank is None:
+            return np.zeros((0, 3))
+        times = self._time_s + np.linspace(0.0, horizon_s, points)
+        return self._bank.positions(times)[:, agent]
+
+    def trajectory(self, agent: int) -> Polynomial:
+        """The broadcast trajectory of one agent (for tests and drawing)."""
+        if self._bank is None:
+            raise RuntimeError("no trajectories before the first update()")
+        return self._bank.polynomial(agent)

@@ -1,0 +1,150 @@
+"""One agent's plan through the pipeline stages: grid cells -> A* -> corridor -> back-end.
+
+Pure with respect to the agents: everything about other agents arrives as blocked cells.
+Shared by the `pipeline` planner (which owns statuses, priorities and broadcasting) and by
+the benchmarks that time a single agent-replan.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from gcs.planning.astar import SearchGrid
+from gcs.planning.backend import BackendLimits, fit_in_corridor
+from gcs.planning.base import PlanStatus
+from gcs.planning.corridor import Corridor, build_corridor
+from gcs.planning.grid import PlanningGrid
+from gcs.planning.trajectory import Polynomial
+from gcs.virtual_world.world import World
+
+START_SEARCH_CELLS = 3
+"""How far [cells] to look for a free cell when the start lies in the inflated zone."""
+GOAL_SEARCH_CELLS = 2
+"""How far [cells] to look for a free cell when the goal lies in the inflated zone."""
+_ESCAPE_SPEED_M_S = 0.5
+"""Assumed speed [m/s] while leaving an inflated zone: how long corridor checks are skipped."""
+
+
+@dataclass(frozen=True, slots=True)
+class SearchOutcome:
+    """Result of planning one agent.
+
+    Attributes:
+        polynomial: the trajectory, or None.
+        status: TRACKING with a trajectory; NO_PATH when the search failed; TRACKING with no
+            trajectory when the path exists but no trajectory fitted (caller stops and retries).
+        message: why, for the operator ('' when fine).
+        corridor: the corridor used (for drawing and tests), or None.
+        cells: the A* path cells (P, 3), or None.
+    """
+
+    polynomial: Polynomial | None
+    status: PlanStatus
+    message: str
+    corridor: Corridor | None = None
+    cells: np.ndarray | None = None
+
+
+class AgentSearch:
+    """The pipeline stages over one planning grid.
+
+    Args:
+        world: the virtual world (exact clearance checks of the trajectory samples).
+        grid: the inflated planning grid.
+        clearance_weight: A* cost factor at zero clearance beyond the inflation is 1 + this [-].
+        clearance_reference_m: clearance [m] beyond the inflation at which the factor reaches 1.
+        corridor_growth_m: box growth limit [m].
+        max_expansions: A* expansion budget.
+    """
+
+    def __init__(
+        self,
+        world: World,
+        grid: PlanningGrid,
+        *,
+        clearance_weight: float,
+        clearance_reference_m: float,
+        corridor_growth_m: float,
+        max_expansions: int,
+    ) -> None:
+        self.world = world
+        self.grid = grid
+        extra = np.clip(1.0 - (grid.clearance_m - grid.inflation_m) / clearance_reference_m, 0.0, 1.0)
+        cost = 1.0 + clearance_weight * np.where(grid.free, extra, 0.0)
+        self.search_grid = SearchGrid(grid.free, grid.resolution_m, cost)
+        self.table = grid.summed_occupancy()
+        self.corridor_growth_m = corridor_growth_m
+        self.max_expansions = max_expansions
+
+    def blocked_cells(self, centres_m: np.ndarray, radius_m: float) -> set[int]:
+        """Flat padded indices of the cells within `radius_m` [m] of any of the points (K, 3) [m]."""
+        if centres_m.size == 0:
+            return set()
+        grid = self.grid
+        reach = int(np.ceil(radius_m / grid.resolution_m))
+        span = np.arange(-reach, reach + 1)
+        offsets = np.stack(np.meshgrid(span, span, span, indexing="ij"), axis=-1).reshape(-1, 3)
+        offsets = offsets[np.linalg.norm(offsets, axis=1) * grid.resolution_m <= radius_m + 0.5 * grid.resolution_m]
+        cells = (grid.index_of(centres_m)[:, None, :] + offsets[None]).reshape(-1, 3)
+        inside = np.all((cells >= 0) & (cells < np.array(grid.shape)), axis=1)
+        cells = cells[inside] + 1
+        sxy, sz = self.search_grid._strides
+        return set((cells[:, 0] * sxy + cells[:, 1] * sz + cells[:, 2]).tolist())
+
+    def plan(
+        self,
+        position: np.ndarray,
+        velocity: np.ndarray,
+        acceleration: np.ndarray,
+        start_time_s: float,
+        goal: np.ndarray,
+        limits: BackendLimits,
+        blocked: set[int] | None = None,
+    ) -> SearchOutcome:
+        """Plan from a moving state (3,) each [m, m/s, m/s^2; ENU] at `start_time_s` to rest at `goal` (3,)."""
+        grid = self.grid
+        start_cell = grid.index_of(position[None])[0]
+        skip_s = 0.0
+        if not grid.is_free(start_cell[None])[0]:
+            nearest = grid.nearest_free(position, START_SEARCH_CELLS)
+            if nearest is None:
+                return SearchOutcome(None, PlanStatus.NO_PATH, "start is deep inside the inflated obstacles")
+            skip_s = float(np.linalg.norm(grid.centre_of(nearest) - position)) / _ESCAPE_SPEED_M_S + limits.check_dt_s
+            start_cell = nearest
+        goal_cell = grid.index_of(goal[None])[0]
+        skip_last_s = 0.0
+        if not grid.is_free(goal_cell[None])[0]:
+            nearest = grid.nearest_free(goal, GOAL_SEARCH_CELLS)
+            if nearest is None:
+                return SearchOutcome(None, PlanStatus.NO_PATH, "goal lies within the obstacle safety margin")
+            skip_last_s = float(np.linalg.norm(grid.centre_of(nearest) - goal)) / _ESCAPE_SPEED_M_S + limits.check_dt_s
+            goal_cell = nearest
+        start_t, goal_t = tuple(int(v) for v in start_cell), tuple(int(v) for v in goal_cell)
+        if grid.component[start_t] != grid.component[goal_t]:
+            return SearchOutcome(None, PlanStatus.NO_PATH, "goal unreachable: no free connection from the start")
+        path, _, expansions = self.search_grid.search(
+            start_t,  # type: ignore[arg-type]
+            goal_t,  # type: ignore[arg-type]
+            max_expansions=self.max_expansions,
+            blocked=blocked or frozenset(),
+        )
+        if path is None:
+            why = "search budget exhausted" if expansions > self.max_expansions else "blocked by other agents"
+            return SearchOutcome(None, PlanStatus.NO_PATH, f"no path to the goal ({why})")
+        cells = np.array(path)
+        corridor = build_corridor(grid, cells, position, goal, max_growth_m=self.corridor_growth_m, table=self.table)
+        polynomial = fit_in_corridor(
+            corridor,
+            velocity,
+            acceleration,
+            start_time_s,
+            limits,
+            self.world,
+            skip_corridor_until_s=skip_s,
+            skip_corridor_last_s=skip_last_s,
+        )
+        if polynomial is None:
+            return SearchOutcome(None, PlanStatus.TRACKING, "no trajectory fits the corridor", corridor, cells)
+        return SearchOutcome(polynomial, PlanStatus.TRACKING, "", corridor, cells)

@@ -1,0 +1,181 @@
+"""Minimum-jerk piecewise polynomials from a moving start state, and a bank of them for N agents.
+
+The same quintic formulation as `gcs.control.references.polynomial` (minimising ∫|jerk|^2
+gives quintic segments, C^4 at free interior knots, normalised time u in [0, 1] per
+segment), whose row helper is reused here; the difference is the boundary: the start has
+the agent's current velocity and acceleration (a replan must continue the reference it
+replaces without a jump), the end is at rest at the goal.
+
+`TrajectoryBank` keeps one such polynomial per agent in padded arrays (N, M_max, 6, 3), so
+the references of all agents at a time come out of one vectorized evaluation.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from gcs.control.references.polynomial import COEFFICIENTS, CONTINUOUS_DERIVATIVES, monomial_row
+from gcs.types import TrajectorySample
+
+_ROWS = {(u, n): monomial_row(u, n) for u in (0.0, 1.0) for n in range(CONTINUOUS_DERIVATIVES + 1)}
+
+
+def minimum_jerk_from_state(
+    waypoints: np.ndarray, durations_s: np.ndarray, start_velocity: np.ndarray, start_acceleration: np.ndarray
+) -> np.ndarray:
+    """Quintic coefficients in normalised time, shape (M, 6, 3).
+
+    Args:
+        waypoints: [m; ENU] (M + 1, 3); the first is the start position, the last the goal.
+        durations_s: segment durations T_i > 0 [s] (M,).
+        start_velocity: [m/s] (3,) at the first waypoint.
+        start_acceleration: [m/s^2] (3,) at the first waypoint. The end is at rest.
+    """
+    segments = durations_s.shape[0]
+    size = COEFFICIENTS * segments
+    A = np.zeros((size, size))
+    b = np.zeros((size, 3))
+    row = 0
+    for i in range(segments):
+        block = slice(COEFFICIENTS * i, COEFFICIENTS * (i + 1))
+        A[row, block], b[row] = _ROWS[0.0, 0], waypoints[i]
+        A[row + 1, block], b[row + 1] = _ROWS[1.0, 0], waypoints[i + 1]
+        row += 2
+    first, last = slice(0, COEFFICIENTS), slice(size - COEFFICIENTS, size)
+    T0, TM = durations_s[0], durations_s[-1]
+    A[row, first], b[row] = _ROWS[0.0, 1] / T0, start_velocity
+    A[row + 1, first], b[row + 1] = _ROWS[0.0, 2] / T0**2, start_acceleration
+    A[row + 2, last] = _ROWS[1.0, 1] / TM
+    A[row + 3, last] = _ROWS[1.0, 2] / TM**2
+    row += 4
+    for i in range(segments - 1):
+        left = slice(COEFFICIENTS * i, COEFFICIENTS * (i + 1))
+        right = slice(COEFFICIENTS * (i + 1), COEFFICIENTS * (i + 2))
+        for n in range(1, CONTINUOUS_DERIVATIVES + 1):
+            A[row, left] = _ROWS[1.0, n] / durations_s[i] ** n
+            A[row, right] = -_ROWS[0.0, n] / durations_s[i + 1] ** n
+            row += 1
+    return np.linalg.solve(A, b).reshape(segments, COEFFICIENTS, 3)
+
+
+def trapezoid_durations(lengths_m: np.ndarray, max_speed_m_s: float, max_acceleration_m_s2: float) -> np.ndarray:
+    """Rest-to-rest time [s] of each straight piece under speed and acceleration limits (M,) -> (M,)."""
+    v, a = max_speed_m_s, max_acceleration_m_s2
+    cruise = lengths_m >= v * v / a
+    return np.where(cruise, lengths_m / v + v / a, 2.0 * np.sqrt(np.maximum(lengths_m, 0.0) / a))
+
+
+def evaluate(
+    coefficients: np.ndarray, knots_s: np.ndarray, t: np.ndarray, derivatives: int = 4
+) -> list[np.ndarray]:
+    """Derivatives 0..derivatives-1 of N padded polynomials at times t.
+
+    Args:
+        coefficients: (N, M, 6, 3) normalised-time coefficients; unused segments are ignored.
+        knots_s: (N, M + 1) absolute knot times [s], padded with +inf after each agent's end.
+        t: times [s], shape (T,) (shared by all agents) -> outputs (T, N, 3).
+        derivatives: how many of position, velocity, acceleration, jerk to return.
+
+    Before the first knot an agent holds its start, after its last knot its end (zero derivatives).
+    """
+    n_agents = coefficients.shape[0]
+    last = np.sum(np.isfinite(knots_s), axis=1) - 2  # index of each agent's final segment, (N,)
+    seg = np.sum(knots_s[None, :, :] <= t[:, None, None], axis=2) - 1  # (T, N)
+    seg = np.clip(seg, 0, last[None, :])
+    agent = np.broadcast_to(np.arange(n_agents), seg.shape)
+    start = knots_s[agent, seg]
+    duration = knots_s[agent, seg + 1] - start
+    u_raw = (t[:, None] - start) / duration
+    moving = (u_raw >= 0.0) & (u_raw <= 1.0)
+    u = np.clip(u_raw, 0.0, 1.0)
+    coeff = coefficients[agent, seg]  # (T, N, 6, 3)
+    powers = np.arange(COEFFICIENTS)
+    out = []
+    for n in range(derivatives):
+        factor = np.array([_falling(int(k), n) for k in powers])
+        exponent = np.maximum(powers - n, 0)
+        basis = factor * u[..., None] ** exponent  # (T, N, 6)
+        value = np.einsum("tnk,tnkd->tnd", basis, coeff) / duration[..., None] ** n
+        out.append(value if n == 0 else np.where(moving[..., None], value, 0.0))
+    return out
+
+
+def _falling(k: int, n: int) -> float:
+    """k (k - 1) ... (k - n + 1): the n-th derivative factor of u^k (0 when n > k)."""
+    if n > k:
+        return 0.0
+    result = 1.0
+    for i in range(n):
+        result *= k - i
+    return result
+
+
+@dataclass(frozen=True, slots=True)
+class Polynomial:
+    """One agent's piecewise quintic: coefficients (M, 6, 3) and absolute knot times (M + 1,) [s]."""
+
+    coefficients: np.ndarray
+    knots_s: np.ndarray
+
+    @staticmethod
+    def hold(position: np.ndarray, time_s: float) -> Polynomial:
+        """A one-segment polynomial resting at `position` (3,) [m] from `time_s` on."""
+        coefficients = np.zeros((1, COEFFICIENTS, 3))
+        coefficients[0, 0] = position
+        return Polynomial(coefficients, np.array([time_s, time_s + 1.0]))
+
+    @property
+    def end_time_s(self) -> float:
+        return float(self.knots_s[-1])
+
+    def sample(self, t: np.ndarray) -> list[np.ndarray]:
+        """Position, velocity, acceleration, jerk at times t (T,) -> four (T, 3) arrays."""
+        return [v[:, 0] for v in evaluate(self.coefficients[None], self.knots_s[None], np.asarray(t, dtype=float))]
+
+
+class TrajectoryBank:
+    """The latest broadcast trajectory of each of N agents, padded for vectorized sampling."""
+
+    def __init__(self, positions: np.ndarray, time_s: float = 0.0) -> None:
+        n = positions.shape[0]
+        self._coefficients = np.zeros((n, 1, COEFFICIENTS, 3))
+        self._coefficients[:, 0, 0] = positions
+        self._knots = np.full((n, 2), np.inf)
+        self._knots[:, 0], self._knots[:, 1] = time_s, time_s + 1.0
+        self.yaw = np.zeros(n)
+
+    @property
+    def count(self) -> int:
+        return int(self._coefficients.shape[0])
+
+    def set(self, agent: int, polynomial: Polynomial) -> None:
+        """Replace one agent's trajectory."""
+        m = polynomial.coefficients.shape[0]
+        if m > self._coefficients.shape[1]:
+            grow = m - self._coefficients.shape[1]
+            self._coefficients = np.pad(self._coefficients, ((0, 0), (0, grow), (0, 0), (0, 0)))
+            self._knots = np.pad(self._knots, ((0, 0), (0, grow)), constant_values=np.inf)
+        self._coefficients[agent] = 0.0
+        self._coefficients[agent, :m] = polynomial.coefficients
+        self._knots[agent] = np.inf
+        self._knots[agent, : m + 1] = polynomial.knots_s
+
+    def end_time_s(self) -> np.ndarray:
+        """Each agent's last knot time [s], (N,)."""
+        last = np.sum(np.isfinite(self._knots), axis=1) - 1
+        return self._knots[np.arange(self.count), last]
+
+    def positions(self, t: np.ndarray) -> np.ndarray:
+        """Planned positions [m] of all agents at times t (T,) -> (T, N, 3)."""
+        return evaluate(self._coefficients, self._knots, np.asarray(t, dtype=float), derivatives=1)[0]
+
+    def sample(self, time_s: float) -> TrajectorySample:
+        """References of all agents at one time, arrays (N, 3) and (N,)."""
+        p, v, a, j = (x[0] for x in evaluate(self._coefficients, self._knots, np.array([time_s])))
+        return TrajectorySample(position=p, velocity=v, acceleration=a, yaw=self.yaw.copy(), jerk=j)
+
+    def polynomial(self, agent: int) -> Polynomial:
+        m = int(np.sum(np.isfinite(self._knots[agent]))) - 1
+        return Polynomial(self._coefficients[agent, :m].copy(), self._knots[agent, : m + 1].copy())
