@@ -27,9 +27,11 @@ DEFAULT_EVAL_RATE_HZ = 20.0
 AIRBORNE_MIN_HEIGHT_M = 0.03
 """Samples whose filter window touches a height below this are ground contact, not flight."""
 _GRID_JITTER_TOLERANCE = 0.01
-_HOVER_THRUST_RATIO_RANGE = (0.6, 1.6)
+_THRUST_RATIO_RANGE = (0.6, 1.6)
 _MAX_PLAUSIBLE_ACCELERATION_M_S2 = 60.0
 _MIN_UPRIGHT_COSINE = 0.3
+_MIN_TILT_ACCELERATION_M_S2 = 0.3
+_MIN_ATTITUDE_CORRELATION = 0.5
 
 
 @dataclass(frozen=True)
@@ -261,14 +263,24 @@ def _check_units(
             "from vertical for most of the flight; expected scalar-first (w, x, y, z) body(FLU)->world "
             "(xyzw order or NED/FRD by mistake?)"
         )
-    speed = np.linalg.norm(velocity, axis=1)
-    hover = (speed < 0.3) & (np.linalg.norm(np.nan_to_num(acceleration), axis=1) < 0.5) & (position[:, 2] > 0.1)
-    if np.count_nonzero(hover) >= 20:
-        ratio = float(np.median(thrust[hover])) / (mass * GRAVITY_M_S2)
-        low, high = _HOVER_THRUST_RATIO_RANGE
-        if not low <= ratio <= high:
+    predicted = rotation[:, :2, 2] * (thrust / mass)[:, None]  # horizontal thrust acceleration
+    valid = np.isfinite(acceleration[:, 0])
+    measured_h, predicted_h = acceleration[valid, :2].ravel(), predicted[valid].ravel()
+    if np.mean(predicted_h**2) > _MIN_TILT_ACCELERATION_M_S2**2 and np.std(measured_h) > 0:
+        correlation = float(np.corrcoef(measured_h, predicted_h)[0, 1])
+        if correlation < _MIN_ATTITUDE_CORRELATION:
             raise FlightLogError(
-                f"{name}: column 'thrust' is {ratio:.2f} x m g in hover (mass {mass} kg from the sidecar); "
-                "it must be the collective thrust command in newtons (normalised 0..1 or grams by mistake, "
-                "or a wrong 'mass'?)"
+                f"{name}: columns 'qw,qx,qy,qz' do not explain the horizontal acceleration (correlation "
+                f"{correlation:.2f} between measured and thrust-tilt acceleration); expected scalar-first (w, x, y, z) "
+                "body(FLU)->world (xyzw order, world->body or NED by mistake?)"
             )
+    # Thrust against what the motion needs, m |a + g e3| (m g in hover), over the whole flight.
+    needed = mass * np.linalg.norm(acceleration[valid] + np.array([0.0, 0.0, GRAVITY_M_S2]), axis=1)
+    ratio = float(np.median(thrust[valid] / np.maximum(needed, 1e-9)))
+    low, high = _THRUST_RATIO_RANGE
+    if not low <= ratio <= high:
+        raise FlightLogError(
+            f"{name}: column 'thrust' is {ratio:.2f} x the thrust the motion needs (m g in hover, mass {mass} kg "
+            "from the sidecar); it must be the collective thrust command in newtons (normalised 0..1 or grams "
+            "by mistake, or a wrong 'mass'?)"
+        )

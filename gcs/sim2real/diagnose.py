@@ -61,7 +61,8 @@ class Diagnosis:
                     "holdout_improvement": c.holdout_improvement,
                     "fit_improvement": c.fit_improvement,
                     "f_test_p": c.f_pvalue,
-                    "holdout_test_p": c.dm_pvalue,
+                    "holdout_test_p": c.holdout_pvalue,
+                    "holdout_dm_p": c.dm_pvalue,
                     "significant": c.significant,
                 }
                 for c in sorted(sel.alone, key=lambda c: -c.holdout_improvement)

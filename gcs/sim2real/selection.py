@@ -9,9 +9,14 @@ candidates of the step):
    (linear coefficients plus searched parameters, so a grid search pays for itself) and the
    sample count decimated to one per filter window: the filtered residual is correlated over
    a window, so counting every sample would make any wiggle "significant";
-2. a Diebold-Mariano test on the held-out flights: the per-point loss difference
-   |r_base|^2 - |r_candidate|^2 must have a positive mean, with its variance from the
-   Newey-West long-run variance (Bartlett kernel, `HOLDOUT_BANDWIDTH_S`), summed over flights.
+2. a likelihood-ratio test on the held-out flights with the parameters frozen: with the same
+   decimated sample count n, n ln(RSS_base / RSS_candidate) against chi-square with the
+   candidate's parameter count. Out of sample a spurious effect *raises* the RSS, so this is
+   conservative under the null.
+
+A Diebold-Mariano test (held-out loss differences with a Newey-West variance,
+`HOLDOUT_BANDWIDTH_S`) is reported too but does not gate: its power is limited by the number
+of independent manoeuvres (a 20 s step flight has six), not by the number of samples.
 
 and its held-out improvement (the relative drop of the held-out mean squared residual) is at
 least `MIN_HOLDOUT_IMPROVEMENT`. The significant candidate with the largest held-out
@@ -24,8 +29,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy.stats import chi2, norm
 from scipy.stats import f as f_distribution
-from scipy.stats import norm
 
 from gcs.sim2real.data import FlightData
 from gcs.sim2real.effects import EFFECTS
@@ -52,7 +57,8 @@ class CandidateScore:
         holdout_improvement: 1 - MSE_holdout(base + effect) / MSE_holdout(base).
         fit_improvement: the same on the fit flights.
         f_pvalue: F-test p-value on the fit flights (decimated).
-        dm_pvalue: Diebold-Mariano p-value on the held-out flights.
+        holdout_pvalue: held-out likelihood-ratio p-value (decimated).
+        dm_pvalue: Diebold-Mariano p-value on the held-out flights (reported only).
         significant: both tests pass at alpha / K and the improvement is large enough.
     """
 
@@ -61,6 +67,7 @@ class CandidateScore:
     holdout_improvement: float
     fit_improvement: float
     f_pvalue: float
+    holdout_pvalue: float
     dm_pvalue: float
     significant: bool
 
@@ -109,6 +116,13 @@ def f_test_pvalue(rss_base: float, rss_new: float, extra: int, total: int, effec
         return 1.0 if rss_new >= rss_base else 0.0
     statistic = ((rss_base - rss_new) / extra) / (rss_new / dof)
     return float(f_distribution.sf(statistic, extra, dof)) if statistic > 0 else 1.0
+
+
+def holdout_lr_pvalue(mse_base: float, mse_new: float, extra: int, effective_samples: float) -> float:
+    """P-value of the Gaussian likelihood ratio n ln(MSE_base / MSE_new) ~ chi2(extra), 1 when no gain."""
+    if mse_new <= 0 or mse_new >= mse_base:
+        return 1.0
+    return float(chi2.sf(effective_samples * np.log(mse_base / mse_new), max(extra, 1)))
 
 
 def diebold_mariano_pvalue(base: Sequence[np.ndarray], new: Sequence[np.ndarray], bandwidths: Sequence[int]) -> float:
@@ -160,8 +174,9 @@ def score_candidate(
         base.rss, fit.rss, EFFECTS[name].parameter_count, fit.parameter_count, _effective_samples(fit_flights)
     )
     dm_p = diebold_mariano_pvalue(base_holdout, new_holdout, _bandwidths(holdout_flights))
-    significant = f_p < level and dm_p < level and holdout_improvement >= MIN_HOLDOUT_IMPROVEMENT
-    return CandidateScore(name, fit, holdout_improvement, fit_improvement, f_p, dm_p, significant)
+    holdout_p = holdout_lr_pvalue(mse_base, mse_new, EFFECTS[name].parameter_count, _effective_samples(holdout_flights))
+    significant = f_p < level and holdout_p < level and holdout_improvement >= MIN_HOLDOUT_IMPROVEMENT
+    return CandidateScore(name, fit, holdout_improvement, fit_improvement, f_p, holdout_p, dm_p, significant)
 
 
 def forward_select(
