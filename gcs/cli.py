@@ -12,6 +12,7 @@ from gcs.config_files import ConfigError
 # Sub-command name -> module in gcs.commands exposing `add_arguments(parser)` and `run(args) -> int`.
 COMMANDS = {
     "sim": "Fly a headless simulation and write a flight log CSV and a tracking plot.",
+    "import-ulog": "Convert a PX4 ULog to a flight-log CSV (DESIGN §8) for the gap tool.",
     "gap": "Sim-to-real gap: which unmodelled effect separates flight logs from the simulator, and where.",
 }
 
@@ -22,7 +23,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for name, help_text in COMMANDS.items():
-        module = importlib.import_module(f"gcs.commands.{name}")
+        module = importlib.import_module(f"gcs.commands.{name.replace('-', '_')}")
         command_parser = sub.add_parser(name, help=help_text, description=help_text)
         module.add_arguments(command_parser)
         command_parser.set_defaults(_module=module)

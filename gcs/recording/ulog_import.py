@@ -1,0 +1,239 @@
+"""PX4 ULog -> flight-log CSV (DESIGN §8), handling field names of several PX4 versions.
+
+PX4 logs are NED/FRD with microsecond timestamps; array fields are flattened (`q[0]`).
+The time base is `vehicle_local_position`; the other topics are brought onto it: the
+attitude by normalised linear interpolation of the quaternion, body rates linearly, and the
+commands (thrust, setpoints) by sample-and-hold, since that is what the vehicle flew with.
+
+PX4 logs a normalised collective thrust (0..1). Newtons come from the hover thrust:
+thrust_N = thrust_normalised / hover_thrust * m g, with the hover thrust from
+`hover_thrust_estimate` when logged (newer PX4) or the MPC_THR_HOVER parameter. That map
+assumes thrust linear in the normalised command (THR_MDL_FAC = 0); the sidecar records
+which source was used so the gap tool's `thrust_scale` can be read against it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from gcs.flightlog import FlightLog, FlightLogError
+from gcs.mavlink_link.frames import frd_to_flu, ned_to_enu, quat_ned_frd_to_enu_flu, yaw_ned_to_enu
+from gcs.types import GRAVITY_M_S2
+
+_MICROSECONDS = 1e-6
+
+
+class UlogImportError(FlightLogError):
+    """A ULog that cannot be converted; the message names the file and the topic or field."""
+
+
+@dataclass(frozen=True)
+class UlogImport:
+    """A converted ULog: the flight log and what the conversion decided, for the user."""
+
+    log: FlightLog
+    notes: list[str] = field(default_factory=list)
+
+
+def import_ulog(path: str | Path, *, mass_kg: float, hover_thrust: float | None = None) -> UlogImport:
+    """Convert a PX4 ULog file to a `FlightLog` in ENU/FLU with thrust in newtons.
+
+    Args:
+        path: the .ulg file.
+        mass_kg: vehicle mass [kg] (ULogs do not carry it).
+        hover_thrust: normalised hover thrust (0..1) overriding the log's estimate.
+    """
+    from pyulog import ULog
+
+    path = Path(path)
+    if not mass_kg > 0:
+        raise UlogImportError(f"{path}: mass must be a positive number of kilograms, got {mass_kg!r}")
+    try:
+        ulog = ULog(str(path))
+    except Exception as error:  # pyulog raises bare exceptions for corrupt files
+        raise UlogImportError(f"{path}: not a readable ULog: {error}") from None
+    topics = {(d.name, d.multi_id): d.data for d in ulog.data_list}
+    notes: list[str] = []
+
+    def topic(name: str) -> dict[str, np.ndarray] | None:
+        return topics.get((name, 0))
+
+    local = _require(path, topic("vehicle_local_position"), "vehicle_local_position")
+    attitude = _require(path, topic("vehicle_attitude"), "vehicle_attitude")
+    t_us = local["timestamp"].astype(np.int64)
+    keep = np.concatenate([[True], np.diff(t_us) > 0])
+    if not np.all(keep):
+        notes.append(f"vehicle_local_position: {int(np.sum(~keep))} sample(s) with a repeated timestamp skipped")
+    thrust_time, thrust_normalised, thrust_source = _thrust(path, topic)
+    notes.append(f"thrust from {thrust_source}")
+    window = (
+        max(t_us[0], attitude["timestamp"][0], thrust_time[0]),
+        min(t_us[-1], attitude["timestamp"][-1]),
+    )
+    keep &= (t_us >= window[0]) & (t_us <= window[1])
+    dropped = int(np.sum((t_us < window[0]) | (t_us > window[1])))
+    if dropped:
+        notes.append(f"{dropped} position sample(s) outside the span of attitude and thrust topics not written")
+    t_us = t_us[keep]
+    if t_us.size < 2:
+        raise UlogImportError(f"{path}: vehicle_local_position, vehicle_attitude and the thrust never overlap in time")
+    t = (t_us - t_us[0]) * _MICROSECONDS
+
+    position = ned_to_enu(_fields(local, ("x", "y", "z"))[keep])
+    velocity = ned_to_enu(_fields(local, ("vx", "vy", "vz"))[keep])
+    quaternion = quat_ned_frd_to_enu_flu(_interpolate_quaternion(attitude, t_us))
+    body_rates = _body_rates(topic, attitude, t_us, notes)
+
+    hover, hover_source = _hover_thrust(ulog, topic, t_us, hover_thrust)
+    notes.append(f"hover thrust {np.median(hover):.3f} from {hover_source}")
+    thrust = _hold(thrust_time, thrust_normalised, t_us) / hover * mass_kg * GRAVITY_M_S2
+
+    reference = _reference(topic, t_us, notes)
+    meta: dict[str, Any] = {
+        "mass": mass_kg,
+        "source": str(path),
+        "converter": "gcs import-ulog",
+        "px4_version": str(ulog.msg_info_dict.get("ver_sw_release", "unknown")),
+        "hardware": str(ulog.msg_info_dict.get("ver_hw", "unknown")),
+        "thrust_source": thrust_source,
+        "hover_thrust_source": hover_source,
+        "t0_us": int(t_us[0]),
+    }
+    log = FlightLog(
+        t=t,
+        position=position,
+        quaternion=quaternion,
+        thrust=thrust,
+        velocity=velocity,
+        body_rates=body_rates,
+        reference=reference,
+        meta=meta,
+        source=str(path),
+    )
+    return UlogImport(log=log, notes=notes)
+
+
+def _require(path: Path, data: dict[str, np.ndarray] | None, name: str) -> dict[str, np.ndarray]:
+    if data is None:
+        raise UlogImportError(f"{path}: topic {name!r} is not logged; it is needed for a flight log")
+    return data
+
+
+def _fields(data: dict[str, np.ndarray], names: tuple[str, ...]) -> np.ndarray:
+    return np.stack([np.asarray(data[name], dtype=float) for name in names], axis=-1)
+
+
+def _first_present(data: dict[str, np.ndarray], *candidates: tuple[str, ...]) -> tuple[str, ...] | None:
+    for names in candidates:
+        if all(name in data for name in names):
+            return names
+    return None
+
+
+def _thrust(path: Path, topic: Any) -> tuple[np.ndarray, np.ndarray, str]:
+    """Normalised collective thrust command (0..1, up positive) and its timestamps [us]."""
+    sources = [
+        ("vehicle_thrust_setpoint", "xyz[2]", -1.0),  # PX4 >= 1.14, body z down: thrust is -z
+        ("vehicle_attitude_setpoint", "thrust_body[2]", -1.0),  # PX4 1.10 - 1.13
+        ("vehicle_attitude_setpoint", "thrust", 1.0),  # PX4 <= 1.9
+        ("actuator_controls_0", "control[3]", 1.0),  # mixer input, oldest logs
+    ]
+    for name, column, sign in sources:
+        data = topic(name)
+        if data is not None and column in data and len(data[column]) >= 2:
+            values = sign * np.asarray(data[column], dtype=float)
+            finite = np.isfinite(values)
+            return data["timestamp"][finite].astype(np.int64), values[finite], f"{name}.{column}"
+    raise UlogImportError(
+        f"{path}: no thrust command topic: looked for vehicle_thrust_setpoint.xyz[2], "
+        "vehicle_attitude_setpoint.thrust_body[2] or .thrust, actuator_controls_0.control[3]"
+    )
+
+
+def _hover_thrust(ulog: Any, topic: Any, t_us: np.ndarray, override: float | None) -> tuple[np.ndarray, str]:
+    if override is not None:
+        if not 0.0 < override < 1.0:
+            raise UlogImportError(f"hover thrust must be between 0 and 1 (normalised), got {override!r}")
+        return np.full(t_us.shape, override), "--hover-thrust"
+    estimate = topic("hover_thrust_estimate")
+    if estimate is not None and len(estimate["hover_thrust"]) >= 1:
+        values = np.asarray(estimate["hover_thrust"], dtype=float)
+        good = np.isfinite(values) & (values > 0.0)
+        if np.any(good):
+            return _hold(estimate["timestamp"][good].astype(np.int64), values[good], t_us), "hover_thrust_estimate"
+    parameter = ulog.initial_parameters.get("MPC_THR_HOVER")
+    if parameter is not None and parameter > 0:
+        return np.full(t_us.shape, float(parameter)), "parameter MPC_THR_HOVER"
+    raise UlogImportError("no hover thrust in the log (hover_thrust_estimate, MPC_THR_HOVER): give --hover-thrust")
+
+
+def _hold(source_t: np.ndarray, values: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Sample-and-hold of `values` (K, ...) at times `t`; before the first sample, the first value."""
+    index = np.clip(np.searchsorted(source_t, t, side="right") - 1, 0, len(source_t) - 1)
+    return values[index]
+
+
+def _interpolate_quaternion(attitude: dict[str, np.ndarray], t_us: np.ndarray) -> np.ndarray:
+    q = _fields(attitude, ("q[0]", "q[1]", "q[2]", "q[3]"))
+    # Make consecutive samples lie in one hemisphere so interpolation takes the short way.
+    flips = np.cumsum(np.concatenate([[0], np.sum(q[1:] * q[:-1], axis=1) < 0])) % 2
+    q = np.where(flips[:, None] == 1, -q, q)
+    source_t = attitude["timestamp"].astype(float)
+    out = np.stack([np.interp(t_us, source_t, q[:, i]) for i in range(4)], axis=1)
+    return out / np.linalg.norm(out, axis=1, keepdims=True)
+
+
+def _body_rates(topic: Any, attitude: dict[str, np.ndarray], t_us: np.ndarray, notes: list[str]) -> np.ndarray | None:
+    rates = topic("vehicle_angular_velocity")
+    if rates is not None and "xyz[0]" in rates:
+        names: tuple[str, ...] = ("xyz[0]", "xyz[1]", "xyz[2]")
+        source = rates
+    elif "rollspeed" in attitude:
+        names, source = ("rollspeed", "pitchspeed", "yawspeed"), attitude
+    else:
+        notes.append("no body rates logged: wx, wy, wz not written")
+        return None
+    values = _fields(source, names)
+    source_t = source["timestamp"].astype(float)
+    frd = np.stack([np.interp(t_us, source_t, values[:, i]) for i in range(3)], axis=1)
+    return frd_to_flu(frd)
+
+
+def _reference(topic: Any, t_us: np.ndarray, notes: list[str]) -> np.ndarray | None:
+    """sp_px..sp_yaw (T, 10) in ENU, or None (with a note) when not logged or not fully defined."""
+    newer = topic("trajectory_setpoint")
+    older = topic("vehicle_local_position_setpoint")
+    if newer is not None and "position[0]" in newer:
+        data, name = newer, "trajectory_setpoint"
+        columns: tuple[str, ...] = tuple(
+            f"{kind}[{i}]" for kind in ("position", "velocity", "acceleration") for i in range(3)
+        )
+    elif older is not None and _first_present(older, ("x", "vx", "acc_x")) is not None:
+        data, name = older, "vehicle_local_position_setpoint"
+        columns = ("x", "y", "z", "vx", "vy", "vz", "acc_x", "acc_y", "acc_z")
+    elif older is not None and "x" in older:
+        data, name = older, "vehicle_local_position_setpoint"
+        columns = ("x", "y", "z", "vx", "vy", "vz", "acceleration[0]", "acceleration[1]", "acceleration[2]")
+    else:
+        notes.append("no position setpoint topic logged: reference columns not written")
+        return None
+    if not all(column in data for column in (*columns, "yaw")):
+        notes.append(f"{name}: fields differ from the known PX4 layouts; reference columns not written")
+        return None
+    held = _hold(data["timestamp"].astype(np.int64), _fields(data, (*columns, "yaw")), t_us)
+    undefined = ~np.all(np.isfinite(held), axis=1)
+    if np.any(undefined):
+        notes.append(
+            f"{name}: {100 * np.mean(undefined):.0f}% of samples leave an axis uncontrolled (NaN); "
+            "reference columns not written"
+        )
+        return None
+    ned = held
+    return np.concatenate(
+        [ned_to_enu(ned[:, 0:3]), ned_to_enu(ned[:, 3:6]), ned_to_enu(ned[:, 6:9]), yaw_ned_to_enu(ned[:, 9])[:, None]],
+        axis=1,
+    )
