@@ -10,8 +10,11 @@ For comparison, rotorpy (an independent simulator; scipy RK45 per step) flies on
 with its default quadrotor (hummingbird params), `Multirotor` and `SE3Control` on its
 circular trajectory for 10 s at 100 Hz through its `vehicle.step` loop.
 
+Timings are wall-clock in one process, best and median of short chunks (other jobs on a shared
+machine inflate single long timings); "vs rotorpy/step" compares agent-steps per second (ours are
+2 ms steps, rotorpy's 10 ms), "vs rotorpy/sim-s" compares agent-seconds simulated per wall second.
+
 Run: `.venv/bin/python benchmarks/sim_throughput.py [--seconds 2] [--agents 1 10 100 1000]`.
-Timings are wall-clock on one process; numpy threads are not used by these small arrays.
 """
 
 from __future__ import annotations
@@ -34,13 +37,18 @@ TARGET_AGENT_STEPS_PER_S = 500_000.0
 """1000 agents at 500 Hz in real time."""
 ROTORPY_DURATION_S = 10.0
 ROTORPY_RATE_HZ = 100.0
+CHUNK_S = 0.2
+"""Simulated seconds per timed chunk of our simulator; rows report the best and the median chunk."""
 
 
 @dataclasses.dataclass(frozen=True)
 class Row:
+    """Throughput of one configuration [agent-steps/s]: best chunk, median chunk; real-time factor of the best."""
+
     label: str
     agents: int
-    agent_steps_per_s: float
+    steps_per_s: float
+    median_steps_per_s: float
     real_time_factor: float
 
 
@@ -52,19 +60,23 @@ def hovering(count: int, rotor_speed: float) -> QuadState:
     return dataclasses.replace(rest, rotor_speeds=np.full((count, 4), rotor_speed))
 
 
-def _timed(run: Callable[[], None]) -> float:
-    start = time.perf_counter()
-    run()
-    return time.perf_counter() - start
+def _chunk_times(run: Callable[[], None], chunks: int) -> np.ndarray:
+    times = np.empty(chunks)
+    for k in range(chunks):
+        start = time.perf_counter()
+        run()
+        times[k] = time.perf_counter() - start
+    return times
 
 
 def bench_ours(count: int, mode: str, seconds: float) -> Row:
+    """Time `seconds` of simulated flight of `count` NUSwarm agents in chunks of CHUNK_S."""
     vehicle = load_vehicle("nuswarm")
     sim = Simulator(
         vehicle, count, rate_hz=PHYSICS_RATE_HZ, initial_state=hovering(count, vehicle.hover_rotor_speed_rad_s)
     )
-    steps = round(seconds * PHYSICS_RATE_HZ)
     per_command = round(PHYSICS_RATE_HZ / CONTROL_RATE_HZ)
+    steps = round(CHUNK_S * PHYSICS_RATE_HZ)
     if mode == "hover target":
         command = sim.hover_command()
         sim.step(command, steps=10)  # warm-up
@@ -93,9 +105,8 @@ def bench_ours(count: int, mode: str, seconds: float) -> Row:
 
     else:
         raise ValueError(f"unknown mode {mode!r}")
-    elapsed = _timed(run)
-    simulated = steps / PHYSICS_RATE_HZ
-    return Row(mode, count, count * steps / elapsed, simulated / elapsed)
+    times = _chunk_times(run, max(1, round(seconds / CHUNK_S)))
+    return Row(mode, count, count * steps / times.min(), count * steps / np.median(times), CHUNK_S / times.min())
 
 
 def bench_rotorpy() -> Row | None:
@@ -117,21 +128,24 @@ def bench_rotorpy() -> Row | None:
     state["x"] = trajectory.update(0.0)["x"].astype(float)
     state["v"] = trajectory.update(0.0)["x_dot"].astype(float)
     dt = 1.0 / ROTORPY_RATE_HZ
-    steps = round(ROTORPY_DURATION_S * ROTORPY_RATE_HZ)
+    steps_per_second = round(ROTORPY_RATE_HZ)
+    clock = {"k": 0}
 
-    def run() -> None:
+    def run() -> None:  # one simulated second
         nonlocal state
-        for k in range(steps):
-            t = k * dt
+        for _ in range(steps_per_second):
+            t = clock["k"] * dt
             control = controller.update(t, state, trajectory.update(t))
             state = vehicle.step(state, control, dt)
+            clock["k"] += 1
 
-    elapsed = _timed(run)
-    error = float(np.linalg.norm(state["x"] - trajectory.update(steps * dt)["x"]))
+    times = _chunk_times(run, round(ROTORPY_DURATION_S))
+    error = float(np.linalg.norm(state["x"] - trajectory.update(clock["k"] * dt)["x"]))
     print(
         f"rotorpy: circle r = 1 m for {ROTORPY_DURATION_S:.0f} s at {ROTORPY_RATE_HZ:.0f} Hz, final error {error:.3f} m"
     )
-    return Row("rotorpy SE3 circle @ 100 Hz", 1, steps / elapsed, ROTORPY_DURATION_S / elapsed)
+    rate = steps_per_second / times
+    return Row("rotorpy SE3 circle @ 100 Hz", 1, rate.max(), float(np.median(rate)), 1.0 / times.min())
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -156,25 +170,27 @@ def main(argv: Sequence[str] | None = None) -> int:
         rows.append(reference)
 
     print(
-        f"\nNUSwarm full model, physics + inner loop at {PHYSICS_RATE_HZ:.0f} Hz, {args.seconds:g} s simulated per row"
+        f"\nNUSwarm full model at {PHYSICS_RATE_HZ:.0f} Hz, {args.seconds:g} s simulated per row "
+        f"in {CHUNK_S:g} s chunks (best chunk; median in brackets)"
     )
-    header = f"{'mode':<28} {'N':>5} {'agent-steps/s':>14} {'real-time x':>12}"
+    header = f"{'mode':<28} {'N':>5} {'agent-steps/s':>14} {'(median)':>12} {'real-time x':>12}"
     if reference is not None:
         header += f" {'vs rotorpy/step':>16} {'vs rotorpy/sim-s':>17}"
     print(header)
     for row in rows:
-        line = f"{row.label:<28} {row.agents:>5} {row.agent_steps_per_s:>14,.0f} {row.real_time_factor:>12.2f}"
+        median = f"({row.median_steps_per_s:,.0f})"
+        line = f"{row.label:<28} {row.agents:>5} {row.steps_per_s:>14,.0f} {median:>12} {row.real_time_factor:>12.2f}"
         if reference is not None:
-            per_step = row.agent_steps_per_s / reference.agent_steps_per_s
+            per_step = row.steps_per_s / reference.steps_per_s
             # Agent-seconds simulated per wall second, relative to rotorpy's.
             per_second = row.real_time_factor * row.agents / reference.real_time_factor
             line += f" {per_step:>16.2f} {per_second:>17.2f}"
         print(line)
     full = [r for r in rows if r.agents == 1000 and r.label == "hover target"]
     if full:
-        verdict = "meets" if full[0].agent_steps_per_s >= TARGET_AGENT_STEPS_PER_S else "misses"
+        verdict = "meets" if full[0].steps_per_s >= TARGET_AGENT_STEPS_PER_S else "misses"
         print(
-            f"\n1000 agents with the inner loop: {full[0].agent_steps_per_s:,.0f} agent-steps/s, {verdict} the "
+            f"\n1000 agents with the inner loop: {full[0].steps_per_s:,.0f} agent-steps/s, {verdict} the "
             f"{TARGET_AGENT_STEPS_PER_S:,.0f} target (1000 agents at 500 Hz in real time)"
         )
     return 0

@@ -148,9 +148,13 @@ class Simulator:
     def step(self, command: AttitudeTarget, steps: int = 1) -> QuadState:
         """Hold `command` for `steps` physics steps (inner loop + physics each step); returns the new state."""
         packed = self._pack(command)
+        held = None if self._delay.active or self._has_thrust_lag else self._unpack(packed)
         for _ in range(self._check_steps(steps)):
-            delayed = self._delay.push(packed) if self._delay.active else packed
-            target = self._unpack(delayed)
+            if held is None:
+                delayed = self._delay.push(packed) if self._delay.active else packed
+                target = self._unpack(delayed)
+            else:
+                target = held
             rotor_command, self._loop = inner_loop_step(
                 self._state.quaternion,
                 self._state.body_rates,
