@@ -6,7 +6,10 @@ Here the same circle is flown in the simulator (500 Hz physics, the vehicle's ro
 on) with the controllers at 50 Hz (and the geometric one also at 500 Hz, since its
 torque is held between updates). The vehicle starts at rest on the circle; the reference
 ramps its angular rate from 0 to 3 rad/s (quintic smoothstep, `Circle.ramp_time_s`);
-errors are measured over whole laps after one settling lap at full speed.
+errors are measured over whole laps after one settling lap at full speed, at the
+control ticks (sampling every 500 Hz physics step changes the RPT figures by < 1 mm).
+On this model RPT's residual error is mostly the rotor rolling moment (the simulator's
+Gazebo form adds the four rotors' moments), not the drag: with k_roll = 0 it is ~2 cm.
 
 Run: `.venv/bin/python benchmarks/tracking.py [--laps 3] [--rates 50 500]`. Exits 1 if RPT
 with compensation exceeds 0.16 m maximum error or is not better than RPT without it.
