@@ -304,3 +304,54 @@ def test_rejects_bad_shapes():
         Simulator([NUSWARM, IRIS], count=3)
     with pytest.raises(ValueError, match="position"):
         sim.reset(QuadState.at_rest(np.zeros((1, 3))))
+
+
+def test_vectorized_inner_loop_and_physics_equal_single_agent_runs(rng):
+    from gcs.geometry import quat_from_euler
+    from gcs.types import AttitudeTarget
+
+    configs = [
+        NUSWARM,
+        CRAZYFLIE,
+        IRIS,
+        NUSWARM.with_effects(EffectsConfig.model_validate({"latency": {"delay": 0.01}})),
+    ]
+    n = len(configs)
+    state = _random_state(rng, n)
+    weights = np.array([c.mass_kg * GRAVITY_M_S2 for c in configs])
+    commands = [
+        AttitudeTarget(
+            thrust=weights * rng.uniform(0.5, 1.5, n),
+            quaternion=quat_from_euler(rng.uniform(-0.5, 0.5, n), rng.uniform(-0.5, 0.5, n), rng.uniform(-3, 3, n)),
+            body_rates=rng.normal(size=(n, 3)),
+            acceleration=np.zeros((n, 3)),
+        )
+        for _ in range(3)
+    ]
+    whole = Simulator(configs, initial_state=state)
+    singles = [Simulator([configs[i]], initial_state=_row(state, i)) for i in range(n)]
+    for command in commands:
+        whole.step(command, steps=4)
+        for i, single in enumerate(singles):
+            single.step(
+                AttitudeTarget(
+                    *(getattr(command, f)[i : i + 1] for f in ("thrust", "quaternion", "body_rates", "acceleration"))
+                ),
+                steps=4,
+            )
+    for i, single in enumerate(singles):
+        for name in QuadState.__dataclass_fields__:
+            np.testing.assert_allclose(
+                getattr(whole.state, name)[i], getattr(single.state, name)[0], rtol=1e-12, atol=1e-12
+            )
+
+
+def test_default_start_is_on_the_ground_one_metre_apart():
+    sim = Simulator(NUSWARM, count=4)
+    np.testing.assert_array_equal(sim.state.position, [[0, 0, 0], [1, 0, 0], [2, 0, 0], [3, 0, 0]])
+    np.testing.assert_array_equal(sim.state.rotor_speeds, 0.0)
+    assert sim.landed.all() and sim.time_s == 0.0 and sim.dt == pytest.approx(1 / 500)
+    sim.step_rotor_speeds(np.zeros((4, 4)), steps=5)
+    assert sim.time_s == pytest.approx(5 / 500)
+    sim.reset(airborne(4, rotor_speed=100.0))
+    assert sim.time_s == 0.0 and not sim.landed.any()

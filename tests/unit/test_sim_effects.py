@@ -175,3 +175,15 @@ def test_each_agent_has_its_own_effects():
     configs = [NUSWARM, with_effects(thrust_scale={"k": 1.1}), with_effects(wind={"az": -1.0})]
     a = one_step_acceleration(configs, state_at([[0, 0, 10], [2, 0, 10], [4, 0, 10]]))
     np.testing.assert_allclose(a[:, 2], [0.0, 0.1 * GRAVITY_M_S2, -1.0], atol=1e-9)
+
+
+def test_delay_line_delays_each_agent_by_its_own_steps():
+    from gcs.sim_agents.latency import DelayLine
+
+    line = DelayLine(np.array([0.0, 0.004, 0.01]), dt=0.002, width=1)
+    outputs = [line.push(np.full((3, 1), float(k)))[:, 0] for k in range(8)]
+    # Delays of 0, 2 and 5 steps; before the history fills, the first command is repeated.
+    np.testing.assert_array_equal(outputs[7], [7.0, 5.0, 2.0])
+    np.testing.assert_array_equal(outputs[1], [1.0, 0.0, 0.0])
+    with pytest.raises(ValueError, match="latency"):
+        DelayLine(np.array([-1.0]), dt=0.002, width=1)
