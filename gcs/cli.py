@@ -13,6 +13,8 @@ from gcs.config_files import ConfigError
 COMMANDS = {
     "sim": "Fly a headless simulation and write a flight log CSV and a tracking plot.",
     "import-ulog": "Convert a PX4 ULog to a flight-log CSV (DESIGN §8) for the gap tool.",
+    "export": "Write one agent of a recorded session (.mcap) as a flight-log CSV for the gap tool.",
+    "recover": "Rewrite a session recording cut off by a crash as a complete MCAP, reporting what was kept.",
     "gap": "Sim-to-real gap: which unmodelled effect separates flight logs from the simulator, and where.",
 }
 
