@@ -69,6 +69,9 @@ class OlfatiSaberConfig(PlannerConfig):
     lambda_m: NonNegativeFloat = 1.0
     """Offset of the gamma agent from the beta agent along the migration direction [m]."""
     zero_z_velocity: bool = True
+    bump_on: Literal["potential", "action"] = "potential"
+    """Where the bump rho acts: "potential" = DESIGN §4.1 as written, phi = d/dz [rho(z/r) psi(z)];
+    "action" = Olfati-Saber (2006) eq. 10 form, phi = rho(z/r) psi'(z), attractive on all of (d, r)."""
     max_speed_m_s: PositiveFloat = 6.0
     max_acceleration_m_s2: PositiveFloat = 8.0
     goal_tolerance_m: PositiveFloat = 1.0
@@ -102,9 +105,12 @@ def bump_derivative(s: np.ndarray, delta: float, k: float) -> np.ndarray:
 class FlockingLaw:
     """psi, psi', phi of DESIGN §4.1 for one parameter set (a, b, d, delta, k, r)."""
 
-    def __init__(self, a: float, b: float, d: float, delta: float, k: float, r: float) -> None:
+    def __init__(
+        self, a: float, b: float, d: float, delta: float, k: float, r: float, form: str = "design"
+    ) -> None:
         self.a, self.b, self.d, self.delta, self.k, self.r = a, b, d, delta, k, r
         self.c = (b - a) / (2.0 * math.sqrt(a * b))
+        self.form = form
 
     def psi(self, z: np.ndarray) -> np.ndarray:
         a, b, c, d = self.a, self.b, self.c, self.d
@@ -117,8 +123,10 @@ class FlockingLaw:
 
     def phi(self, z: np.ndarray) -> np.ndarray:
         s = z / self.r
-        rho, rho_prime = bump(s, self.delta, self.k), bump_derivative(s, self.delta, self.k)
-        return rho_prime * self.psi(z) / self.r + rho * self.psi_prime(z)
+        rho = bump(s, self.delta, self.k)
+        if self.form == "action":
+            return rho * self.psi_prime(z)
+        return bump_derivative(s, self.delta, self.k) * self.psi(z) / self.r + rho * self.psi_prime(z)
 
 
 def _unit(vectors: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -148,7 +156,8 @@ class OlfatiSaberPlanner(Planner):
         self.world = world
         self.config = config
         self.count = count
-        self.law = FlockingLaw(config.a, config.b, config.d_m, config.delta, config.k, config.r_m)
+        form = "action" if config.bump_on == "action" else "design"
+        self.law = FlockingLaw(config.a, config.b, config.d_m, config.delta, config.k, config.r_m, form)
         self._anchor = np.zeros((count, 3))
         self._velocity = np.zeros((count, 3))
         self._acceleration = np.zeros((count, 3))

@@ -39,12 +39,11 @@ class PointMassDynamics:
 
     def step(self, reference: TrajectorySample, steps: int) -> None:
         tau = self.spec.velocity_time_constant_s
+        lag_only = self.spec.mode == "velocity_lag"
         for _ in range(steps):
-            a = (
-                reference.acceleration
-                + (reference.velocity - self.velocity) / tau
-                + (reference.position - self.position) / (4.0 * tau * tau)
-            )
+            a = (reference.velocity - self.velocity) / tau
+            if not lag_only:
+                a = a + reference.acceleration + (reference.position - self.position) / (4.0 * tau * tau)
             norm = np.linalg.norm(a, axis=1, keepdims=True)
             a *= np.minimum(1.0, self.spec.max_acceleration_m_s2 / np.maximum(norm, 1e-9))
             self.velocity = self.velocity + a * self.dt

@@ -63,9 +63,15 @@ class Placement(_Strict):
 
 
 class PointMassSpec(_Strict):
-    """Ideal point-mass dynamics: a = a_ref + (v_ref - v)/tau + (p_ref - p)/(4 tau^2) (critically damped),
-    clipped to max_acceleration_m_s2; integrated at the physics rate (semi-implicit Euler)."""
+    """Ideal point-mass dynamics, integrated at the physics rate (semi-implicit Euler).
 
+    `tracking`: a = a_ref + (v_ref - v)/tau + (p_ref - p)/(4 tau^2) (a critically damped ideal
+    position controller). `velocity_lag`: a = (v_ref - v)/tau, a first-order velocity loop that
+    ignores the position and acceleration references (PX4 offboard velocity control as
+    EPFL-flock used it). Both clipped to |a| <= max_acceleration_m_s2.
+    """
+
+    mode: Literal["tracking", "velocity_lag"] = "tracking"
     velocity_time_constant_s: Positive = 0.3
     max_acceleration_m_s2: Positive = 10.0
 
