@@ -14,7 +14,8 @@ Per rotor i with speed w_i (all in the body FLU frame, rotor axis = body z):
     shipped k_roll = 1e-6 the squared form gives ~1.6 N m per m/s per rotor on NUSwarm, ten
     times its whole roll authority: we keep the plugin's form the coefficient was fitted for;
   - reaction torque tau_z = dir_i k_m k_t w_i^2 (the motor torque, not reduced by inflow, as in
-    the plugin), and roll/pitch torques r_i x f_i e3, both through `VehicleParams.allocation`.
+    the plugin, nor by the effect thrust factors), and roll/pitch torques r_i x f_i e3 of the
+    applied thrust, both through the rows of `VehicleParams.allocation`.
 """
 
 from __future__ import annotations
@@ -36,8 +37,8 @@ class RotorConstants:
     Attributes:
         rotor_x, rotor_y: rotor positions [m; FLU], shape (N, 4).
         roll_arm, pitch_arm, yaw_moment: allocation rows 1-3 (tau per newton of rotor thrust), (N, 4).
-        motor_constant: k_t, (N, 1); drag: k_drag, (N, 1); rolling: k_roll, (N, 1).
-        inverse_zero_thrust_airspeed: 1 / alpha [s/m], (N, 1).
+        motor_constant: k_t, (N, 1); negative_drag: -k_drag, (N, 1); negative_rolling: -k_roll, (N, 1).
+        negative_inverse_zero_thrust_airspeed: -1 / alpha [s/m], (N, 1).
     """
 
     rotor_x: np.ndarray
@@ -46,9 +47,9 @@ class RotorConstants:
     pitch_arm: np.ndarray
     yaw_moment: np.ndarray
     motor_constant: np.ndarray
-    drag: np.ndarray
-    rolling: np.ndarray
-    inverse_zero_thrust_airspeed: np.ndarray
+    negative_drag: np.ndarray
+    negative_rolling: np.ndarray
+    negative_inverse_zero_thrust_airspeed: np.ndarray
 
     @staticmethod
     def from_params(params: VehicleParams) -> RotorConstants:
@@ -62,9 +63,9 @@ class RotorConstants:
             pitch_arm=rows(params.allocation[:, 2]),
             yaw_moment=rows(params.allocation[:, 3]),
             motor_constant=rows(params.motor_constant[:, None]),
-            drag=rows(params.rotor_drag_coefficient[:, None]),
-            rolling=rows(params.rolling_moment_coefficient[:, None]),
-            inverse_zero_thrust_airspeed=rows(1.0 / params.zero_thrust_airspeed[:, None]),
+            negative_drag=rows(-params.rotor_drag_coefficient[:, None]),
+            negative_rolling=rows(-params.rolling_moment_coefficient[:, None]),
+            negative_inverse_zero_thrust_airspeed=rows(-1.0 / params.zero_thrust_airspeed[:, None]),
         )
 
 
@@ -73,8 +74,8 @@ class RotorWrench:
     """Total rotor force and torque on N bodies.
 
     Attributes:
-        force: [N; FLU body], shape (N, 3) (thrust along z plus in-plane rotor drag).
-        torque: [N m; FLU body], shape (N, 3) about the centre of mass.
+        force: [N; FLU body], shape (N, 3) (thrust along z plus in-plane rotor drag); a column-major view.
+        torque: [N m; FLU body], shape (N, 3) about the centre of mass; a column-major view.
         rotor_thrusts: thrust of each rotor [N], shape (N, 4), after inflow loss and `thrust_factor`.
     """
 
@@ -105,6 +106,11 @@ def rotor_wrench(
         The total `RotorWrench`.
     """
     rx, ry = rotor.rotor_x, rotor.rotor_y
+    n = rotor_speeds.shape[0]
+    # One scratch block for the six per-rotor terms that are summed over the rotors, so that the
+    # six sums are a single matrix-vector product (row sums of (N, 4) arrays are slow in numpy).
+    terms = np.empty((6, n, 4))
+    drag_x, drag_y, thrusts, roll_torque, pitch_torque, yaw_torque = terms
     wx = body_rates[:, 0:1]
     wy = body_rates[:, 1:2]
     wz = body_rates[:, 2:3]
@@ -113,29 +119,34 @@ def rotor_wrench(
     v_perp_y = air_velocity_body[:, 1:2] + wz * rx
     v_par = air_velocity_body[:, 2:3] + wx * ry - wy * rx
 
-    static_thrust = rotor.motor_constant * (rotor_speeds * rotor_speeds)
+    static_thrust = rotor_speeds * rotor_speeds
+    static_thrust *= rotor.motor_constant
     # Plugin thrust loss: clip(1 - |V_par| / alpha, 0, 1); the upper bound holds since |V_par| >= 0.
-    inflow_factor = np.maximum(1.0 - np.abs(v_par) * rotor.inverse_zero_thrust_airspeed, 0.0)
-    thrusts = static_thrust * inflow_factor
+    inflow_factor = np.abs(v_par, out=v_par)
+    inflow_factor *= rotor.negative_inverse_zero_thrust_airspeed
+    inflow_factor += 1.0
+    np.maximum(inflow_factor, 0.0, out=inflow_factor)
+    np.multiply(static_thrust, inflow_factor, out=thrusts)
     if thrust_factor is not None:
         thrusts *= thrust_factor[:, None]
 
     # Gestelt eq. 12: in-plane drag of each rotor, -k_drag w_i V_perp,i [N].
-    drag_gain = rotor.drag * rotor_speeds
-    drag_x = drag_gain * v_perp_x
-    drag_y = drag_gain * v_perp_y
-    drag_x *= -1.0
-    drag_y *= -1.0
-    # Gestelt eq. 13 in the plugin's form: -k_roll w_i V_perp,i [N m].
-    roll_gain = rotor.rolling * rotor_speeds
-
-    force = np.empty_like(air_velocity_body)
-    force[:, 0] = drag_x @ _ONES4
-    force[:, 1] = drag_y @ _ONES4
-    force[:, 2] = thrusts @ _ONES4
-    torque = np.empty_like(air_velocity_body)
-    torque[:, 0] = (rotor.roll_arm * thrusts - roll_gain * v_perp_x) @ _ONES4
-    torque[:, 1] = (rotor.pitch_arm * thrusts - roll_gain * v_perp_y) @ _ONES4
+    drag_gain = rotor.negative_drag * rotor_speeds
+    np.multiply(drag_gain, v_perp_x, out=drag_x)
+    np.multiply(drag_gain, v_perp_y, out=drag_y)
+    # Gestelt eq. 13 in the plugin's form: -k_roll w_i V_perp,i [N m]; with the thrust torques r_i x f_i e3.
+    roll_gain = rotor.negative_rolling * rotor_speeds
+    np.multiply(rotor.roll_arm, thrusts, out=roll_torque)
+    roll_torque += roll_gain * v_perp_x
+    np.multiply(rotor.pitch_arm, thrusts, out=pitch_torque)
+    pitch_torque += roll_gain * v_perp_y
     # Reaction torque from the unreduced thrust k_t w^2 (motor torque), plus r_i x F_i of the drag.
-    torque[:, 2] = (rotor.yaw_moment * static_thrust + rx * drag_y - ry * drag_x) @ _ONES4
+    np.multiply(rotor.yaw_moment, static_thrust, out=yaw_torque)
+    yaw_torque += rx * drag_y
+    yaw_torque -= ry * drag_x
+
+    sums = terms.reshape(6 * n, 4) @ _ONES4
+    sums = sums.reshape(6, n)
+    force = sums[0:3].T
+    torque = sums[3:6].T
     return RotorWrench(force=force, torque=torque, rotor_thrusts=thrusts)
