@@ -345,7 +345,13 @@ class VehicleEmulator:
                 held.append(item)
                 continue
             _, index, message = item
-            for reply in self._handle(index, message, now_s):
+            try:
+                replies = self._handle(index, message, now_s)
+            except Exception:  # a malformed request must not stop the vehicle
+                log.exception("emulated vehicle %d failed on %s", index, message.get_type())
+                command = getattr(message, "command", None)
+                replies = [] if command is None else [MAV.MAVLink_command_ack_message(command, MAV.MAV_RESULT_FAILED)]
+            for reply in replies:
                 self._send(index, reply, now_s)
         for item in held:
             self._inbox.put(item)
@@ -377,7 +383,7 @@ class VehicleEmulator:
             if command == MAV.MAV_CMD_REQUEST_MESSAGE or command == MAV.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
                 wanted = MAV.MAVLINK_MSG_ID_AUTOPILOT_VERSION
                 if command == MAV.MAV_CMD_REQUEST_MESSAGE:
-                    wanted = round(message.param1)
+                    wanted = round(message.param1) if np.isfinite(message.param1) else -1
                 reply = self._requested(wanted, behaviour, body)
                 result = MAV.MAV_RESULT_ACCEPTED if reply is not None else MAV.MAV_RESULT_UNSUPPORTED
                 ack = MAV.MAVLink_command_ack_message(command, result)

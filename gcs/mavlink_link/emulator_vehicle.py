@@ -54,6 +54,11 @@ _STATUS_WARNING = MAV.MAV_SEVERITY_WARNING
 _STATUS_CRITICAL = MAV.MAV_SEVERITY_CRITICAL
 
 
+def _whole(value: float) -> int:
+    """A command parameter as an integer; NaN (MAVLink's "unused") is 0."""
+    return round(value) if math.isfinite(value) else 0
+
+
 @dataclass(frozen=True, slots=True)
 class PhysicsView:
     """What the behaviour needs to know about the simulated body (ENU)."""
@@ -117,11 +122,20 @@ class Px4Behaviour:
 
     # ----- state queries -----
     def offboard_signal(self, now_s: float) -> bool:
-        """Setpoints arrive faster than 2 Hz and the last one is younger than COM_OF_LOSS_T."""
+        """Setpoints arrive with gaps shorter than 1 / 2 Hz and the last is younger than COM_OF_LOSS_T.
+
+        Like PX4's commander this looks at the age of the latest setpoint, so a client that
+        sends one setpoint and then streams (MAVSDK's offboard start) is accepted at once.
+        """
         self._trim(now_s)
-        if not self.setpoint_times or now_s - self.setpoint_times[-1] > self.params["COM_OF_LOSS_T"]:
+        if not self.setpoint_times:
             return False
-        return len(self.setpoint_times) > OFFBOARD_MIN_RATE_HZ * OFFBOARD_RATE_WINDOW_S
+        age = now_s - self.setpoint_times[-1]
+        return age < min(self.params["COM_OF_LOSS_T"], 1.0 / OFFBOARD_MIN_RATE_HZ)
+
+    def offboard_lost(self, now_s: float) -> bool:
+        """No setpoint for COM_OF_LOSS_T: the offboard failsafe engages."""
+        return not self.setpoint_times or now_s - self.setpoint_times[-1] > self.params["COM_OF_LOSS_T"]
 
     def landed_state(self) -> int:
         physics = self._physics
@@ -220,10 +234,10 @@ class Px4Behaviour:
     def _arm_disarm(self, m: MAV.MAVLink_message, now_s: float) -> int:
         physics = self._physics
         landed = physics is None or physics.landed
-        if m.param1 >= 0.5:
+        if _whole(m.param1) >= 1:
             if self.armed:
                 return MAV.MAV_RESULT_ACCEPTED
-            forced = round(m.param2) == FORCE_DISARM_MAGIC
+            forced = _whole(m.param2) == FORCE_DISARM_MAGIC
             if not forced:
                 if not landed:
                     self._say(_STATUS_CRITICAL, "Arming denied: vehicle not landed")
@@ -242,7 +256,7 @@ class Px4Behaviour:
             self.armed_since_s = now_s
             self._say(_STATUS_INFO, "Armed by external command")
             return MAV.MAV_RESULT_ACCEPTED
-        if round(m.param2) == FORCE_DISARM_MAGIC:
+        if _whole(m.param2) == FORCE_DISARM_MAGIC:
             self.armed = False
             self._say(_STATUS_CRITICAL, "Disarmed by external command (forced)")
             return MAV.MAV_RESULT_ACCEPTED
@@ -256,9 +270,9 @@ class Px4Behaviour:
         return MAV.MAV_RESULT_ACCEPTED
 
     def _do_set_mode(self, m: MAV.MAVLink_message, now_s: float) -> int:
-        if not int(m.param1) & MAV.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
+        if not _whole(m.param1) & MAV.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
             return MAV.MAV_RESULT_UNSUPPORTED
-        mode = mode_from_numbers(round(m.param2), round(m.param3))
+        mode = mode_from_numbers(_whole(m.param2), _whole(m.param3))
         if mode is None or mode not in (POSCTL, AUTO_LOITER, AUTO_LAND, AUTO_TAKEOFF, OFFBOARD):
             return MAV.MAV_RESULT_UNSUPPORTED
         if mode == OFFBOARD and not self.offboard_signal(now_s):
@@ -279,7 +293,7 @@ class Px4Behaviour:
         return MAV.MAV_RESULT_ACCEPTED
 
     def _terminate(self, m: MAV.MAVLink_message, now_s: float) -> int:
-        if m.param1 >= 0.5:
+        if _whole(m.param1) >= 1:
             self.terminated = True
             self.armed = False
             self._say(_STATUS_CRITICAL, "Flight termination active")
@@ -299,7 +313,7 @@ class Px4Behaviour:
         if not self.armed or self.terminated:
             return FlightIntent("off")
         landed_for = 0.0 if self.landed_since_s is None else now_s - self.landed_since_s
-        if self.mode == OFFBOARD and not self.offboard_signal(now_s):
+        if self.mode == OFFBOARD and self.offboard_lost(now_s):
             self._say(_STATUS_CRITICAL, "Failsafe: offboard signal lost, holding")
             self._set_mode(AUTO_LOITER, now_s)
             self.failsafe_hold_since_s = now_s
