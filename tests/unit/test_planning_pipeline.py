@@ -1,0 +1,125 @@
+"""The pipeline planner: trajectory limits and continuity, NO_PATH / REJECTED holds, registry configs."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from gcs.config_files import ConfigError
+from gcs.planning import PlanningInput, PlanStatus, available_planners, load_planner_config, make_planner
+from gcs.virtual_world.geofence import AxisAlignedBox
+from gcs.virtual_world.primitives import Boxes
+from gcs.virtual_world.world import World
+from gcs.virtual_world.world_file import load_world
+
+pytestmark = pytest.mark.unit
+
+RADIUS_M = 0.1
+
+
+def _inputs(t, position, goal, velocity=None):
+    position = np.atleast_2d(np.asarray(position, dtype=float))
+    n = position.shape[0]
+    return PlanningInput(
+        time_s=t,
+        position=position,
+        velocity=np.zeros((n, 3)) if velocity is None else velocity,
+        yaw=np.zeros(n),
+        goal=np.atleast_2d(np.asarray(goal, dtype=float)),
+        active=np.ones(n, dtype=bool),
+        radius=np.full(n, RADIUS_M),
+    )
+
+
+@pytest.fixture(scope="module")
+def forest():
+    return load_world("forest")
+
+
+def _caged_world() -> World:
+    """An 8 x 8 x 3 m room; the goal region around (2, 2) is enclosed by four walls, floor to ceiling."""
+    walls = np.array([[2.0, 1.0, 1.5], [2.0, 3.0, 1.5], [1.0, 2.0, 1.5], [3.0, 2.0, 1.5]])
+    half = np.array([[1.2, 0.1, 1.5], [1.2, 0.1, 1.5], [0.1, 1.2, 1.5], [0.1, 1.2, 1.5]])
+    bounds = AxisAlignedBox(np.array([-4.0, -4.0, 0.0]), np.array([4.0, 4.0, 3.0]))
+    return World(bounds=bounds, boxes=Boxes(walls, half, np.zeros(4)))
+
+
+def test_trajectory_respects_limits_and_corridor(forest):
+    planner = make_planner("pipeline", forest, count=1)
+    update = planner.update(_inputs(0.0, [[-9.0, -6.0, 1.5]], [[9.0, 6.0, 1.5]]))
+    assert update.status[0] == PlanStatus.TRACKING
+    trajectory = planner.trajectory(0)
+    t = np.arange(0.0, trajectory.end_time_s, 0.01)
+    p, v, a, _ = trajectory.sample(t)
+    config = planner.config
+    assert np.max(np.linalg.norm(v, axis=1)) <= 1.02 * config.max_speed_m_s
+    assert np.max(np.linalg.norm(a, axis=1)) <= 1.02 * config.max_acceleration_m_s2
+    assert np.max(np.linalg.norm(np.diff(p, axis=0), axis=1)) <= 1.02 * config.max_speed_m_s * 0.01 + 1e-9
+    assert np.min(forest.distance(p)) >= RADIUS_M
+    np.testing.assert_allclose(p[-1], [9.0, 6.0, 1.5], atol=1e-6)
+    np.testing.assert_allclose(v[0], 0.0, atol=1e-9)
+
+
+def test_replan_on_goal_change_is_continuous(forest):
+    planner = make_planner("pipeline", forest, count=1)
+    planner.update(_inputs(0.0, [[-9.0, 0.0, 1.5]], [[9.0, 0.0, 1.5]]))
+    before = planner.sample(3.0)
+    update = planner.update(_inputs(3.0, before.position, [[9.0, -6.0, 2.0]], before.velocity))
+    assert update.replanned[0] and update.status[0] == PlanStatus.TRACKING
+    after = planner.sample(3.0)
+    np.testing.assert_allclose(after.position, before.position, atol=1e-9)
+    np.testing.assert_allclose(after.velocity, before.velocity, atol=1e-9)
+    np.testing.assert_allclose(after.acceleration, before.acceleration, atol=1e-6)
+    assert np.linalg.norm(before.velocity) > 0.5  # it really was moving when the goal changed
+    np.testing.assert_allclose(planner.trajectory(0).sample([1e6])[0][0], [9.0, -6.0, 2.0], atol=1e-6)
+
+
+def test_unreachable_goal_holds_with_no_path():
+    world = _caged_world()
+    planner = make_planner("pipeline", world, count=1)
+    start = np.array([[-3.0, -3.0, 1.5]])
+    update = planner.update(_inputs(0.0, start, [[2.0, 2.0, 1.5]]))
+    assert update.status[0] == PlanStatus.NO_PATH
+    assert "unreachable" in update.messages[0]
+    for t in np.linspace(0.0, 10.0, 21):
+        sample = planner.sample(t)
+        np.testing.assert_allclose(sample.position, start)  # holds: never a straight line into the cage
+        np.testing.assert_allclose(sample.velocity, 0.0)
+    assert planner.update(_inputs(1.5, start, [[2.0, 2.0, 1.5]])).status[0] == PlanStatus.NO_PATH
+
+
+@pytest.mark.parametrize(
+    ("goal", "reason"),
+    [([2.0, 1.0, 1.5], "inside an obstacle"), ([25.0, 0.0, 1.5], "outside the geofence"), ([0.0, 0.0, 9.0], "z above")],
+)
+def test_invalid_goal_is_rejected_with_reason(goal, reason):
+    planner = make_planner("pipeline", _caged_world(), count=2)
+    start = np.array([[-3.0, -3.0, 1.5], [-3.0, 3.0, 1.5]])
+    update = planner.update(_inputs(0.0, start, [goal, [-1.0, 3.0, 1.5]]))
+    assert update.status[0] == PlanStatus.REJECTED and reason in update.messages[0]
+    assert update.status[1] == PlanStatus.TRACKING
+    np.testing.assert_allclose(planner.sample(5.0).position[0], start[0])
+
+
+def test_two_agents_swapping_places_keep_apart():
+    bounds = AxisAlignedBox(np.array([-6.0, -3.0, 0.0]), np.array([6.0, 3.0, 3.0]))
+    planner = make_planner("pipeline", World(bounds=bounds), count=2)
+    start = np.array([[-4.0, 0.0, 1.5], [4.0, 0.0, 1.5]])
+    planner.update(_inputs(0.0, start, start[::-1]))
+    t = np.arange(0.0, 20.0, 0.05)
+    positions = np.stack([planner.sample(x).position for x in t])
+    gap = np.linalg.norm(positions[:, 0] - positions[:, 1], axis=1)
+    assert np.min(gap) >= 2 * RADIUS_M + planner.config.inter_agent_margin_m - 0.05
+
+
+def test_registry_and_config_errors(forest):
+    assert available_planners()[0] == "pipeline"
+    assert {"pipeline", "olfati_saber"} <= set(available_planners())
+    for name in available_planners():
+        assert load_planner_config(name).planner == name  # every shipped config file validates
+    with pytest.raises(ConfigError, match="resolution_m"):
+        load_planner_config("pipeline", {"resolution_m": -1.0})
+    with pytest.raises(ConfigError, match="bogus"):
+        load_planner_config("pipeline", {"bogus": 1})
+    with pytest.raises(ValueError, match="unknown planner"):
+        make_planner("nope", forest, count=1)
