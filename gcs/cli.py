@@ -12,6 +12,7 @@ from gcs.config_files import ConfigError
 # Sub-command name -> module in gcs.commands exposing `add_arguments(parser)` and `run(args) -> int`.
 COMMANDS = {
     "sim": "Fly a headless simulation and write a flight log CSV and a tracking plot.",
+    "sitl": "Run PX4-compatible emulated vehicles on MAVLink/UDP (like PX4 SITL).",
     "import-ulog": "Convert a PX4 ULog to a flight-log CSV (DESIGN §8) for the gap tool.",
     "export": "Write one agent of a recorded session (.mcap) as a flight-log CSV for the gap tool.",
     "recover": "Rewrite a session recording cut off by a crash as a complete MCAP, reporting what was kept.",
