@@ -276,6 +276,9 @@ class MavlinkLink:
     def estop(self, system_id: int) -> Future[CommandResult]:
         """Emergency stop at the configured level; the setpoint stream stops too."""
         self.stop_setpoint_stream(system_id)
+        with self._lock:
+            if system_id in self._vehicles:
+                self._vehicles[system_id].offboard_wanted = False
         return self.terminate(system_id) if self.config.estop_level == "terminate" else self.force_disarm(system_id)
 
     def set_mode(self, system_id: int, mode: Px4Mode) -> Future[CommandResult]:
@@ -354,8 +357,7 @@ class MavlinkLink:
         with self._lock:
             vehicle = self._vehicles.get(system_id)
             if vehicle is not None:
-                vehicle.streaming = False
-                vehicle.offboard_wanted = False
+                vehicle.streaming = False  # still in OFFBOARD: the vehicle's failsafe will follow (offboard_lost)
 
     def sent_setpoint_count(self, system_id: int) -> int:
         with self._lock:

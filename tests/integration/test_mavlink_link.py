@@ -98,8 +98,6 @@ def test_setpoint_stream_stop_engages_failsafe_and_link_reports_it(rig: Rig):
     rig.take_off()
     assert rig.wait(lambda: all(rig.link.snapshot(s).position_m[2] > 0.5 for s in rig.ids), 6.0)
     rig.link.stop_setpoint_stream(1)
-    # stop_setpoint_stream also clears "offboard wanted"; keep it wanted to see the failsafe event
-    rig.link._vehicles[1].offboard_wanted = True  # noqa: SLF001 - test reaches in to model a lost stream
     assert rig.wait(lambda: rig.link.snapshot(1).mode == AUTO_LOITER, 3.0), rig.link.snapshot(1).mode_name
     assert rig.wait(lambda: any(e.kind == "offboard_lost" and e.system_id == 1 for e in rig.events), 1.0)
     assert any("offboard signal lost" in text for _, text in rig.link.snapshot(1).status_texts)
