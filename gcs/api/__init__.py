@@ -1,0 +1,1 @@
+"""HTTP adapter of the station: FastAPI routes and their pydantic models."""

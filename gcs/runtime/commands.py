@@ -1,0 +1,127 @@
+"""The one command path: operator commands from REST and the UI, and their per-agent results.
+
+Both adapters build an `OperatorCommand` and hand it to the `CommandDispatcher`, which
+runs it on the server's asyncio loop (the only place agent state changes). The viser UI
+calls from its own threads through `submit_threadsafe` (asyncio.run_coroutine_threadsafe).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import concurrent.futures
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Literal, Protocol
+
+from gcs.agents.state_machine import Command
+
+ErrorKind = Literal["unknown_agent", "invalid_goal", "illegal_transition", "bad_request"]
+CommandSource = Literal["rest", "ui", "cli", "test", "benchmark"]
+
+
+@dataclass(frozen=True, slots=True)
+class OperatorCommand:
+    """One operator command.
+
+    Attributes:
+        command: ARM, DISARM, TAKEOFF, LAND, GOAL or ESTOP.
+        agent_ids: the selection; None for every agent.
+        goal_m: goal [m; ENU] for GOAL (the centre of the formation for several agents).
+        spacing_m: formation spacing [m] for a GOAL to several agents (None: the station default).
+        source: which interface sent it.
+        received_at_s: monotonic time [s] the interface received it.
+    """
+
+    command: Command
+    agent_ids: tuple[int, ...] | None = None
+    goal_m: tuple[float, float, float] | None = None
+    spacing_m: float | None = None
+    source: CommandSource = "rest"
+    received_at_s: float = 0.0
+
+
+@dataclass(frozen=True, slots=True)
+class AgentOutcome:
+    """What one agent did with a command: accepted (and its new state) or refused (and why)."""
+
+    agent_id: int
+    accepted: bool
+    state: str
+    reason: str | None = None
+    goal_m: tuple[float, float, float] | None = None
+
+
+@dataclass(frozen=True, slots=True)
+class CommandResult:
+    """Result of one command.
+
+    Attributes:
+        command: command name ("takeoff").
+        outcomes: one per selected agent.
+        error: set when no agent accepted (or the request itself was invalid).
+        message: summary, or the reason of the error.
+        received_at_s, executed_at_s: monotonic times [s].
+    """
+
+    command: str
+    outcomes: tuple[AgentOutcome, ...]
+    error: ErrorKind | None
+    message: str
+    received_at_s: float
+    executed_at_s: float
+
+    @property
+    def accepted_ids(self) -> list[int]:
+        return [o.agent_id for o in self.outcomes if o.accepted]
+
+    @property
+    def refused(self) -> list[AgentOutcome]:
+        return [o for o in self.outcomes if not o.accepted]
+
+
+class CommandExecutor(Protocol):
+    def execute(self, command: OperatorCommand) -> CommandResult: ...
+
+    def select_planner(self, name: str) -> str: ...
+
+    def select_controller(self, name: str) -> str: ...
+
+
+class CommandDispatcher:
+    """Runs commands on the server loop, in the order they arrive.
+
+    Args:
+        executor: the station.
+        clock: monotonic time source [s] for receive stamps.
+    """
+
+    def __init__(self, executor: CommandExecutor, clock: Callable[[], float] = time.monotonic) -> None:
+        self.executor = executor
+        self.clock = clock
+        self.loop: asyncio.AbstractEventLoop | None = None
+        self.history: list[CommandResult] = []
+        self._history_limit = 200
+
+    def bind(self, loop: asyncio.AbstractEventLoop) -> None:
+        """Remember the server loop (call from it at start-up)."""
+        self.loop = loop
+
+    async def submit(self, command: OperatorCommand) -> CommandResult:
+        """Execute now on this loop. An e-stop is not queued behind anything: it runs on arrival."""
+        result = self.executor.execute(command)
+        self.history.append(result)
+        del self.history[: -self._history_limit]
+        return result
+
+    async def select_planner(self, name: str) -> str:
+        return self.executor.select_planner(name)
+
+    async def select_controller(self, name: str) -> str:
+        return self.executor.select_controller(name)
+
+    def submit_threadsafe(self, command: OperatorCommand) -> concurrent.futures.Future[CommandResult]:
+        """From another thread (viser callbacks): schedule on the server loop, get a Future."""
+        if self.loop is None:
+            raise RuntimeError("the dispatcher is not bound to the server loop yet")
+        return asyncio.run_coroutine_threadsafe(self.submit(command), self.loop)

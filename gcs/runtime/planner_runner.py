@@ -1,0 +1,210 @@
+"""Where the planner runs: inline (tests, headless) or in its own process (the server).
+
+A long replan (a map build, A* for many agents) must never block physics, control or an
+e-stop, and a planner thread would still hold the GIL for tens of milliseconds at a time.
+`ProcessPlannerRunner` keeps the planner in a child process: each update returns the
+PlanUpdate plus the references sampled at the control rate over a horizon and a preview
+path per agent, and `sample(t)` reads (interpolates) that table in the server process.
+Both runners have the same three calls; results are polled, never awaited, by the loop.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import multiprocessing
+import multiprocessing.connection
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from gcs.planning.base import Planner, PlanningInput, PlanUpdate
+from gcs.types import TrajectorySample
+
+PlannerMaker = Callable[[], Planner]
+
+
+@dataclass(frozen=True, slots=True)
+class PlanTable:
+    """References sampled at times t0 + k dt (k = 0..K-1), arrays (K, N, ...), and previews per agent."""
+
+    t0_s: float
+    dt_s: float
+    position: np.ndarray
+    velocity: np.ndarray
+    acceleration: np.ndarray
+    yaw: np.ndarray
+    yaw_rate: np.ndarray
+    previews: tuple[np.ndarray, ...]
+
+    def sample(self, time_s: float) -> TrajectorySample:
+        """Linear interpolation between the two samples around `time_s`; the last one is held beyond."""
+        u = (time_s - self.t0_s) / self.dt_s
+        last = self.position.shape[0] - 1
+        if u >= last:
+            return TrajectorySample.hold(self.position[last], self.yaw[last])
+        k = int(np.clip(np.floor(u), 0, last - 1)) if last > 0 else 0
+        w = float(np.clip(u - k, 0.0, 1.0))
+        k1 = min(k + 1, last)
+
+        def lerp(a: np.ndarray) -> np.ndarray:
+            return (1.0 - w) * a[k] + w * a[k1]
+
+        return TrajectorySample(
+            position=lerp(self.position),
+            velocity=lerp(self.velocity),
+            acceleration=lerp(self.acceleration),
+            yaw=lerp(self.yaw),
+            yaw_rate=lerp(self.yaw_rate),
+        )
+
+
+def tabulate(planner: Planner, t0_s: float, dt_s: float, steps: int, count: int) -> PlanTable:
+    samples = [planner.sample(t0_s + k * dt_s) for k in range(steps)]
+    return PlanTable(
+        t0_s=t0_s,
+        dt_s=dt_s,
+        position=np.stack([s.position for s in samples]),
+        velocity=np.stack([s.velocity for s in samples]),
+        acceleration=np.stack([s.acceleration for s in samples]),
+        yaw=np.stack([np.broadcast_to(s.yaw, (count,)) for s in samples]),
+        yaw_rate=np.stack([np.broadcast_to(s.yaw_rate, (count,)) for s in samples]),
+        previews=tuple(planner.preview(agent) for agent in range(count)),
+    )
+
+
+class InlinePlannerRunner:
+    """The planner in the caller's thread: `submit` plans at once."""
+
+    def __init__(self, planner: Planner) -> None:
+        self.planner = planner
+        self._result: PlanUpdate | BaseException | None = None
+        self.last_update_s = 0.0
+
+    @property
+    def busy(self) -> bool:
+        return False
+
+    def submit(self, inputs: PlanningInput) -> None:
+        start = time.perf_counter()
+        try:
+            self._result = self.planner.update(inputs)
+        except Exception as error:
+            self._result = error
+        self.last_update_s = time.perf_counter() - start
+
+    def poll(self) -> PlanUpdate | BaseException | None:
+        """The finished update (or the planner's exception) since the last poll, else None."""
+        result, self._result = self._result, None
+        return result
+
+    def sample(self, time_s: float) -> TrajectorySample:
+        return self.planner.sample(time_s)
+
+    def preview(self, agent: int) -> np.ndarray:
+        return self.planner.preview(agent)
+
+    def close(self) -> None:
+        """Nothing to release."""
+
+
+def _worker(connection: multiprocessing.connection.Connection, make: PlannerMaker, horizon: tuple[float, int]) -> None:
+    planner = make()
+    dt_s, steps = horizon
+    connection.send(("ready", None))
+    while True:
+        try:
+            message = connection.recv()
+        except EOFError:
+            return
+        if message is None:
+            return
+        inputs: PlanningInput = message
+        start = time.perf_counter()
+        try:
+            update = planner.update(inputs)
+            table = tabulate(planner, inputs.time_s, dt_s, steps, inputs.count)
+            connection.send(("ok", (update, table, time.perf_counter() - start)))
+        except Exception as error:
+            connection.send(("error", repr(error)))
+
+
+class ProcessPlannerRunner:
+    """The planner in a child process (spawned); results come back with a table of references.
+
+    Args:
+        make: builds the planner in the child (must be picklable: a module-level function or partial).
+        control_dt_s: spacing of the sampled references [s].
+        horizon_s: how far ahead each update is sampled [s]; beyond it agents hold the last sample.
+        start_timeout_s: how long to wait for the child to build its planner.
+    """
+
+    def __init__(
+        self, make: PlannerMaker, *, control_dt_s: float, horizon_s: float = 4.0, start_timeout_s: float = 60.0
+    ) -> None:
+        context = multiprocessing.get_context("spawn")
+        self._connection, child = context.Pipe()
+        steps = max(2, round(horizon_s / control_dt_s) + 1)
+        self._process = context.Process(
+            target=_worker, args=(child, make, (control_dt_s, steps)), name="gcs-planner", daemon=True
+        )
+        self._process.start()
+        child.close()
+        if not self._connection.poll(start_timeout_s):
+            self.close()
+            raise RuntimeError("the planner process did not start")
+        kind, _ = self._connection.recv()
+        if kind != "ready":
+            raise RuntimeError("the planner process failed to start")
+        self._busy = False
+        self.table: PlanTable | None = None
+        self.last_update_s = 0.0
+
+    @property
+    def busy(self) -> bool:
+        return self._busy
+
+    def submit(self, inputs: PlanningInput) -> None:
+        if self._busy:
+            raise RuntimeError("the planner is still busy with the previous update")
+        self._connection.send(inputs)
+        self._busy = True
+
+    def poll(self) -> PlanUpdate | BaseException | None:
+        if not self._busy or not self._connection.poll(0):
+            return None
+        self._busy = False
+        kind, payload = self._connection.recv()
+        if kind == "error":
+            return RuntimeError(str(payload))
+        update, table, elapsed = payload
+        self.table, self.last_update_s = table, float(elapsed)
+        result: PlanUpdate = update
+        return result
+
+    def sample(self, time_s: float) -> TrajectorySample:
+        if self.table is None:
+            raise RuntimeError("no plan yet")
+        return self.table.sample(time_s)
+
+    def preview(self, agent: int) -> np.ndarray:
+        if self.table is None or agent >= len(self.table.previews):
+            return np.zeros((0, 3))
+        return self.table.previews[agent]
+
+    def close(self) -> None:
+        with contextlib.suppress(OSError, ValueError):
+            self._connection.send(None)
+        self._process.join(timeout=2.0)
+        if self._process.is_alive():
+            self._process.terminate()
+        self._connection.close()
+
+
+PlannerRunner = InlinePlannerRunner | ProcessPlannerRunner
+
+
+def describe(runner: Any) -> str:
+    return "process" if isinstance(runner, ProcessPlannerRunner) else "inline"

@@ -1,0 +1,210 @@
+"""The operator server: config -> world, agents, planner, controller, REST API and viser UI, on one clock.
+
+`create_app(settings)` returns a FastAPI app whose lifespan builds everything (nothing is
+built at import time) and runs the loops on the app's asyncio loop in a TaskGroup: the
+fixed-rate scheduler (physics 500 Hz, control 50 Hz, planning 10 Hz) and the UI loop
+(>= 20 Hz). viser runs its own loop in its own thread (it cannot be mounted inside FastAPI)
+and hands operator actions to this loop through the command dispatcher.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import logging
+import secrets
+import socket
+import sys
+import threading
+import time
+from collections.abc import AsyncIterator, Awaitable, Callable, Coroutine
+from dataclasses import dataclass, field
+from typing import Any
+
+import uvicorn
+from fastapi import FastAPI
+
+from gcs.api import rest
+from gcs.runtime.assembly import build
+from gcs.runtime.commands import CommandDispatcher
+from gcs.runtime.context import ServerContext
+from gcs.runtime.scheduler import PeriodicLoop
+from gcs.runtime.settings import ServerSettings
+
+logger = logging.getLogger(__name__)
+
+ReadyCallback = Callable[[ServerContext], None]
+GIL_SWITCH_INTERVAL_S = 0.001
+
+
+def create_app(
+    settings: ServerSettings,
+    *,
+    clock: Callable[[], float] = time.monotonic,
+    rest_url: str | None = None,
+    on_ready: ReadyCallback | None = None,
+) -> FastAPI:
+    """The FastAPI app of the operator server.
+
+    Args:
+        settings: validated server settings.
+        clock: monotonic time source [s] shared by the scheduler, command stamps and health.
+        rest_url: the REST API's address, for the printed URLs.
+        on_ready: called once the loops and the UI run (prints the URLs in `gcs up`).
+    """
+
+    @contextlib.asynccontextmanager
+    async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        assembly = build(settings, clock, planner_process=True)
+        station = assembly.station
+        station.control(0.0)  # warm up the first (allocating) calls before the clock starts
+        dispatcher = CommandDispatcher(station, clock)
+        dispatcher.bind(asyncio.get_running_loop())
+        ctx = ServerContext(assembly, dispatcher, settings.token or secrets.token_urlsafe(18), clock)
+        if rest_url is not None:
+            ctx.urls.update(rest=f"{rest_url}/api", docs=f"{rest_url}/docs")
+        ui = None
+        if settings.ui:
+            from gcs.ui.app import OperatorUi  # viser only when the UI is wanted
+
+            ui = OperatorUi(ctx, host=settings.host, port=settings.viser_port)
+            ctx.ui_loop = PeriodicLoop("ui", settings.rates.ui_hz, ui.render, clock)
+            ctx.urls["ui"] = ui.url
+        app.state.context = ctx
+        stop = asyncio.Event()
+        try:
+            async with asyncio.TaskGroup() as group:
+                tasks = [group.create_task(_guarded(ctx, "loops", assembly.scheduler.run(stop)), name="loops")]
+                if ctx.ui_loop is not None:
+                    tasks.append(group.create_task(_guarded(ctx, "ui", ctx.ui_loop.run(stop)), name="ui"))
+                app.state.tasks = tasks  # keep references (STYLE 10)
+                if on_ready is not None:
+                    on_ready(ctx)
+                try:
+                    yield
+                finally:
+                    stop.set()
+        finally:
+            station.estop_all()  # leave nothing spinning
+            station.close()
+            if ui is not None:
+                ui.stop()
+            station.fleet.close()
+            app.state.context = None
+
+    app = FastAPI(
+        title="gcs operator API",
+        version="0.1.0",
+        description=(
+            "Agents, world, flight commands and health of the mixed-reality swarm ground control station. "
+            "Control actions (POST, PUT) need `Authorization: Bearer <token>`; the token is printed by `gcs up`."
+        ),
+        lifespan=lifespan,
+    )
+    app.state.context = None
+    rest.install(app)
+    return app
+
+
+async def _guarded(ctx: ServerContext, name: str, work: Coroutine[Any, Any, None]) -> None:
+    """Run a loop; if it fails, stop every agent's motors and keep serving (health shows the fault)."""
+    try:
+        await work
+    except Exception:
+        logger.exception("the %s loop failed; emergency stop for every agent", name)
+        ctx.station.estop_all()
+        ctx.faults.append(f"{name} loop failed")
+
+
+def bind_socket(host: str, port: int) -> socket.socket:
+    """A listening TCP socket on host:port (port 0: an ephemeral one)."""
+    sock = socket.socket(socket.AF_INET6 if ":" in host else socket.AF_INET, socket.SOCK_STREAM)
+    sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+    sock.bind((host, port))
+    sock.listen(128)
+    sock.set_inheritable(True)
+    return sock
+
+
+async def serve(
+    settings: ServerSettings,
+    *,
+    on_ready: ReadyCallback | None = None,
+    clock: Callable[[], float] = time.monotonic,
+    started: Callable[[uvicorn.Server], Awaitable[None] | None] | None = None,
+) -> None:
+    """Run the server until it is told to exit (Ctrl-C, or `uvicorn.Server.should_exit`)."""
+    # The planner thread holds the GIL for at most this long before the loop thread gets it back [s].
+    sys.setswitchinterval(GIL_SWITCH_INTERVAL_S)
+    sock = bind_socket(settings.host, settings.rest_port)
+    host, port = sock.getsockname()[:2]
+    app = create_app(settings, clock=clock, rest_url=f"http://{host}:{port}", on_ready=on_ready)
+    config = uvicorn.Config(app, log_level="warning", lifespan="on", access_log=False)
+    server = uvicorn.Server(config)
+    if started is not None:
+        maybe = started(server)
+        if maybe is not None:
+            await maybe
+    try:
+        await server.serve(sockets=[sock])
+    finally:
+        sock.close()
+
+
+@dataclass
+class BackgroundServer:
+    """The server in a thread with its own asyncio loop (tests, benchmarks, screenshots).
+
+    Use as a context manager; `ctx` is the running server's context (read-only from
+    outside its loop), `rest_url`, `ui_url` and `token` its addresses and token.
+    """
+
+    settings: ServerSettings
+    timeout_s: float = 30.0
+    ctx: ServerContext | None = None
+    _thread: threading.Thread | None = None
+    _server: uvicorn.Server | None = None
+    _ready: threading.Event = field(default_factory=threading.Event)
+    _error: BaseException | None = None
+
+    def __enter__(self) -> BackgroundServer:
+        def ready(ctx: ServerContext) -> None:
+            self.ctx = ctx
+            self._ready.set()
+
+        def keep(server: uvicorn.Server) -> None:
+            self._server = server
+
+        def run() -> None:
+            try:
+                asyncio.run(serve(self.settings, on_ready=ready, started=keep))
+            except BaseException as error:  # surfaced in __enter__
+                self._error = error
+                self._ready.set()
+
+        self._thread = threading.Thread(target=run, name="gcs-server", daemon=True)
+        self._thread.start()
+        if not self._ready.wait(self.timeout_s) or self.ctx is None:
+            raise RuntimeError(f"the server did not start: {self._error!r}")
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if self._server is not None:
+            self._server.should_exit = True
+        if self._thread is not None:
+            self._thread.join(self.timeout_s)
+
+    @property
+    def rest_url(self) -> str:
+        assert self.ctx is not None
+        return self.ctx.urls["rest"].removesuffix("/api")
+
+    @property
+    def ui_url(self) -> str:
+        assert self.ctx is not None
+        return self.ctx.urls["ui"]
+
+    @property
+    def token(self) -> str:
+        assert self.ctx is not None
+        return self.ctx.token

@@ -1,0 +1,104 @@
+"""The viser server of the operator UI: scene + panel, scene clicks -> goals, station events -> notifications."""
+
+from __future__ import annotations
+
+import numpy as np
+import viser
+
+from gcs.runtime.context import ServerContext
+from gcs.runtime.snapshot import take_snapshot
+from gcs.ui.panel import ControlPanel
+from gcs.ui.scene import SceneView
+
+PANEL_EVERY_TICKS = 6
+"""The status panel and plot are refreshed every this many UI ticks (5 Hz at 30 Hz)."""
+PLANS_EVERY_TICKS = 15
+"""Planned paths are redrawn every this many UI ticks (2 Hz at 30 Hz)."""
+
+
+def ray_plane_intersection(
+    origin: tuple[float, float, float], direction: tuple[float, float, float], height_m: float
+) -> tuple[float, float, float] | None:
+    """Where a click ray meets the horizontal plane z = height_m [m], or None if it points away."""
+    o, d = np.asarray(origin, dtype=float), np.asarray(direction, dtype=float)
+    if abs(d[2]) < 1e-9:
+        return None
+    t = (height_m - o[2]) / d[2]
+    if t <= 0.0:
+        return None
+    point = o + t * d
+    return (float(point[0]), float(point[1]), float(height_m))
+
+
+class OperatorUi:
+    """Starts viser on host:port (it moves to the next free port if busy: read `url`).
+
+    Args:
+        ctx: the running server's context.
+        host: bind address.
+        port: preferred port.
+    """
+
+    def __init__(self, ctx: ServerContext, *, host: str, port: int) -> None:
+        self.ctx = ctx
+        station = ctx.station
+        self.server = viser.ViserServer(host=host, port=port, label="gcs operator", verbose=False)
+        self.url = f"http://{host}:{self.server.get_port()}"
+        self.server.gui.configure_theme(control_width="large", dark_mode=False)
+        bounds = station.world.bounds
+        center = 0.5 * (bounds.min_m + bounds.max_m)
+        self.server.initial_camera.position = (float(bounds.min_m[0]) - 6.0, float(bounds.min_m[1]) - 6.0, 12.0)
+        self.server.initial_camera.look_at = (float(center[0]), float(center[1]), 0.0)
+        self.scene = SceneView(self.server.scene, station.world, station.registry)
+        self.panel = ControlPanel(
+            self.server.gui,
+            station.registry,
+            ctx.dispatcher,
+            ctx.clock,
+            ctx.planners(),
+            ctx.controllers(),
+            station.planner_name,
+            station.controller_name,
+            station.ground_z_m + station.flight.settings.takeoff_height_m,
+        )
+        self.server.scene.on_click()(self._on_click)
+        self._tick = 0
+        self._event_serial = station.event_serial
+
+    def _on_click(self, event: viser.SceneClickEvent) -> None:
+        if not self.panel.click_goal.value:
+            return
+        point = ray_plane_intersection(event.ray_origin, event.ray_direction, float(self.panel.height.value))
+        if point is None:
+            event.client.add_notification("No goal", "the click ray does not meet the goal plane", auto_close_seconds=4)
+            return
+        self.panel.send_goal(point, event.client)
+
+    def render(self) -> None:
+        """One UI tick on the server loop: latest state wins, everything in one atomic batch."""
+        station = self.ctx.station
+        snap = take_snapshot(station)
+        with self.server.atomic():
+            self.scene.update(snap)
+            if self._tick % PANEL_EVERY_TICKS == 0:
+                self.panel.update(snap)
+            if self._tick % PLANS_EVERY_TICKS == 0:
+                self.scene.update_plans([station.preview(i) for i in range(station.registry.count)])
+        self._notify_events()
+        self._tick += 1
+
+    def _notify_events(self) -> None:
+        station = self.ctx.station
+        new = station.event_serial - self._event_serial
+        if new <= 0:
+            return
+        self._event_serial = station.event_serial
+        events = list(station.events)[-min(new, 3):]
+        for client in self.server.get_clients().values():
+            for event in events:
+                if event.level in ("warning", "error") and not event.text.startswith("cannot"):
+                    client.add_notification(event.level.capitalize(), event.text, color="orange",
+                                            auto_close_seconds=6.0)
+
+    def stop(self) -> None:
+        self.server.stop()
