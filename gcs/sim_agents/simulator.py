@@ -2,8 +2,11 @@
 
 Per physics step (default 500 Hz) a held command goes through the command latency (if any
 agent has it), the extra collective-thrust lag (motor_lag effect), the PX4-like inner loop
-and the rigid-body step. The simulator owns the clock (`time_s`, advanced by `dt` per
-step: no wall clock) and a numpy Generator seeded at construction for process noise.
+and the rigid-body step. `step_rotor_speeds` goes straight to the rigid body: latency and
+motor_lag act on inner-loop commands only. States handed out are the simulator's own
+arrays: read them, and change the state only through `reset`. The simulator owns the clock
+(`time_s`, advanced by `dt` per step: no wall clock) and a numpy Generator seeded at
+construction for process noise.
 """
 
 from __future__ import annotations
