@@ -37,8 +37,8 @@ from gcs.vehicle import StrictModel
 log = logging.getLogger(__name__)
 
 GCS_HEARTBEAT_PERIOD_S = 1.0
-_LATE_RESYNC_PERIODS = 5
-"""A scheduler more than this many periods late restarts its deadlines instead of bursting."""
+_LATE_RESYNC_FRACTION = 0.5
+"""A scheduler tick later than this fraction of a period restarts the deadlines."""
 
 
 class LinkConfig(StrictModel):
@@ -404,7 +404,9 @@ class MavlinkLink:
             if now < next_tick:
                 time.sleep(next_tick - now)
                 continue
-            next_tick = now + period if now - next_tick > _LATE_RESYNC_PERIODS * period else next_tick + period
+            # A late tick restarts the deadlines instead of bursting to catch up: the vehicles
+            # see one longer gap rather than a long gap followed by a double send.
+            next_tick = now + period if now - next_tick > _LATE_RESYNC_FRACTION * period else next_tick + period
             self._stream_setpoints()
             if now >= next_heartbeat:
                 next_heartbeat = now + GCS_HEARTBEAT_PERIOD_S

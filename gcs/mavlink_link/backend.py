@@ -1,0 +1,152 @@
+"""PX4 vehicles over MAVLink behind the agent-backend interface (`gcs.agents.backend.AgentBackend`).
+
+Physical agents: telemetry snapshots -> agent states; the controller's output -> the
+offboard setpoint stream (position targets from the reference, or attitude targets from
+the attitude command); arm / disarm / motors_off -> acknowledged MAVLink commands;
+heartbeat timeout -> `link_ok` False. OFFBOARD is requested (after the link's warm-up
+stream) the first time an armed agent is asked to fly. Vehicle-side events (failsafe,
+status text, link loss) are kept in `events` for the station and the UI.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+from collections import deque
+from collections.abc import Sequence
+from concurrent.futures import Future
+from typing import Literal
+
+import numpy as np
+
+from gcs.agents.backend import AgentBackend, MotorMode, Telemetry
+from gcs.mavlink_link.commands import CommandResult
+from gcs.mavlink_link.link import LinkEvent, MavlinkLink
+from gcs.mavlink_link.protocol import MAV, OFFBOARD
+from gcs.mavlink_link.setpoints import ThrustScale
+from gcs.types import AttitudeTarget, QuadState, TrajectorySample
+
+EVENT_HISTORY = 200
+
+
+class MavlinkBackend(AgentBackend):
+    """Agents that are PX4 vehicles reached through a `MavlinkLink`.
+
+    Args:
+        link: a started link (the backend does not own it unless `own_link`).
+        system_ids: one MAVLink system id per agent, in fleet order.
+        setpoints: "position" (SET_POSITION_TARGET_LOCAL_NED from the reference) or
+            "attitude" (SET_ATTITUDE_TARGET from the controller output).
+        thrust_scale: needed for attitude setpoints (thrust [N] -> [0, 1]).
+        own_link: close the link with the backend.
+    """
+
+    name = "mavlink"
+    simulated = False
+
+    def __init__(
+        self,
+        link: MavlinkLink,
+        system_ids: Sequence[int],
+        *,
+        setpoints: Literal["position", "attitude"] = "position",
+        thrust_scale: ThrustScale | None = None,
+        own_link: bool = False,
+    ) -> None:
+        if setpoints == "attitude" and thrust_scale is None:
+            raise ValueError("attitude setpoints need a thrust_scale (vehicle max thrust or hover throttle)")
+        self.link = link
+        self.system_ids = tuple(int(s) for s in system_ids)
+        self.setpoints = setpoints
+        self.thrust_scale = thrust_scale
+        self._own_link = own_link
+        n = len(self.system_ids)
+        self._motors_off_at = np.full(n, np.nan)
+        self._offboard_requested = np.zeros(n, dtype=bool)
+        self._last_position = np.zeros((n, 3))
+        self.events: deque[LinkEvent] = deque(maxlen=EVENT_HISTORY)
+        self.command_results: deque[CommandResult] = deque(maxlen=EVENT_HISTORY)
+        self._lock = threading.Lock()
+        self._index = {s: i for i, s in enumerate(self.system_ids)}
+        link.subscribe(self._on_event)
+
+    @property
+    def count(self) -> int:
+        return len(self.system_ids)
+
+    def _on_event(self, event: LinkEvent) -> None:
+        index = self._index.get(event.system_id)
+        if index is None:
+            return
+        self.events.append(event)
+        if event.kind in ("offboard_lost", "disarmed", "link_lost"):
+            with self._lock:
+                self._offboard_requested[index] = False
+
+    def _track(self, future: Future[CommandResult]) -> None:
+        future.add_done_callback(lambda f: self.command_results.append(f.result()))
+
+    def telemetry(self) -> Telemetry:
+        snapshots = self.link.snapshots()
+        n = self.count
+        position = self._last_position.copy()
+        velocity, rates = np.zeros((n, 3)), np.zeros((n, 3))
+        quaternion = np.tile([1.0, 0.0, 0.0, 0.0], (n, 1))
+        on_ground = np.ones(n, dtype=bool)
+        link_ok = np.zeros(n, dtype=bool)
+        armed = np.zeros(n, dtype=bool)
+        for i, system_id in enumerate(self.system_ids):
+            snap = snapshots.get(system_id)
+            if snap is None:
+                continue
+            if np.all(np.isfinite(snap.position_m)):
+                position[i] = snap.position_m
+            velocity[i], quaternion[i], rates[i] = snap.velocity_m_s, snap.quaternion, snap.body_rates_rad_s
+            on_ground[i] = snap.landed_state in (MAV.MAV_LANDED_STATE_ON_GROUND, MAV.MAV_LANDED_STATE_UNDEFINED)
+            link_ok[i] = snap.link_ok
+            armed[i] = snap.armed
+        self._last_position = position
+        state = QuadState(position, velocity, quaternion, rates, np.zeros((n, 4)))
+        return Telemetry(state, on_ground, link_ok, ~armed, self._motors_off_at.copy())
+
+    def send_setpoints(self, attitude: AttitudeTarget, reference: TrajectorySample, mode: np.ndarray) -> None:
+        snapshots = self.link.snapshots()
+        for i, system_id in enumerate(self.system_ids):
+            snap = snapshots.get(system_id)
+            if snap is None or not snap.link_ok:
+                continue
+            if mode[i] == MotorMode.OFF:
+                self.link.stop_setpoint_stream(system_id)
+                continue
+            if self.setpoints == "attitude" and mode[i] == MotorMode.FLY:
+                assert self.thrust_scale is not None
+                thrust = float(self.thrust_scale.normalise(attitude.thrust[i]))
+                self.link.set_attitude_target(system_id, attitude.quaternion[i], thrust, attitude.body_rates[i])
+            else:
+                yaw = float(reference.yaw[i]) if math.isfinite(float(reference.yaw[i])) else math.nan
+                self.link.set_position_target(
+                    system_id, reference.position[i], reference.velocity[i], reference.acceleration[i], yaw
+                )
+            if mode[i] == MotorMode.FLY and snap.armed and snap.mode != OFFBOARD:
+                with self._lock:
+                    request = not self._offboard_requested[i]
+                    self._offboard_requested[i] = True
+                if request:
+                    self._track(self.link.start_offboard(system_id))
+
+    def arm(self, mask: np.ndarray) -> None:
+        for i in np.flatnonzero(mask):
+            self._track(self.link.arm(self.system_ids[i]))
+
+    def disarm(self, mask: np.ndarray) -> None:
+        for i in np.flatnonzero(mask):
+            self._track(self.link.disarm(self.system_ids[i]))
+
+    def motors_off(self, mask: np.ndarray, at_s: float) -> None:
+        for i in np.flatnonzero(mask):  # sent at once from this thread: the e-stop path
+            self._track(self.link.estop(self.system_ids[i]))
+        self._motors_off_at = np.where(mask, at_s, self._motors_off_at)
+
+    def close(self) -> None:
+        if self._own_link:
+            self.link.close()
