@@ -8,6 +8,7 @@ sends, and the CPU the GCS process used. Target: every vehicle >= 49 Hz, p99 jit
 from __future__ import annotations
 
 import multiprocessing as mp
+import os
 import resource
 import sys
 import time
@@ -41,7 +42,14 @@ def run_emulator(port: int, ready: mp.Queue, done: mp.Queue) -> None:
 def main() -> int:
     from gcs.mavlink_link.link import LinkConfig, MavlinkLink
 
-    link = MavlinkLink(LinkConfig(connections=["udpin:127.0.0.1:0"], setpoint_rate_hz=RATE_HZ))
+    realtime = "--realtime" in sys.argv
+    if realtime:  # the reader threads too: a reader preempted while holding the GIL would stall the scheduler
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(10))
+        except OSError:
+            print("SCHED_FIFO refused; running at normal priority")
+    config = LinkConfig(connections=["udpin:127.0.0.1:0"], setpoint_rate_hz=RATE_HZ, realtime_priority=realtime)
+    link = MavlinkLink(config)
     port = link.connections[0].local_port
     assert port is not None
     link.start()
@@ -77,6 +85,7 @@ def main() -> int:
     child.join(timeout=10)
     p50, p99 = np.percentile(jitter_ms, [50, 99])
     print(f"MAVLink setpoint stream: {VEHICLES} vehicles x {RATE_HZ:.0f} Hz for {MEASURE_S:.0f} s (one GCS process)")
+    print(f"  scheduler priority: {'SCHED_FIFO' if realtime else 'normal'}; load average {os.getloadavg()[0]:.2f}")
     print(f"  received per vehicle [Hz]: min {min(rates):.2f}  mean {np.mean(rates):.2f}  max {max(rates):.2f}")
     print(f"  sent per vehicle [Hz]:     min {min(send_rates):.2f}  mean {np.mean(send_rates):.2f}")
     print(f"  send interval jitter [ms]: p50 {p50:.3f}  p99 {p99:.3f}  max {jitter_ms.max():.3f}")

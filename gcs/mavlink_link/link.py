@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import asyncio
 import logging
+import os
 import threading
 import time
 from collections.abc import Callable, Iterable
@@ -37,8 +38,10 @@ from gcs.vehicle import StrictModel
 log = logging.getLogger(__name__)
 
 GCS_HEARTBEAT_PERIOD_S = 1.0
-_LATE_RESYNC_FRACTION = 0.5
-"""A scheduler tick later than this fraction of a period restarts the deadlines."""
+_LATE_RESYNC_PERIODS = 5
+"""A scheduler more than this many periods late restarts its deadlines instead of bursting."""
+REALTIME_PRIORITY = 50
+"""SCHED_FIFO priority of the scheduler thread when `realtime_priority` is on."""
 
 
 class LinkConfig(StrictModel):
@@ -59,6 +62,8 @@ class LinkConfig(StrictModel):
     mocap_message: Literal["vision_position_estimate", "odometry"] = "vision_position_estimate"
     signing_key_hex: str | None = None
     """64 hex digits: MAVLink 2 signing secret (None: unsigned)."""
+    realtime_priority: bool = False
+    """Run the setpoint scheduler thread with SCHED_FIFO (Linux, needs CAP_SYS_NICE); ignored if refused."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -393,6 +398,11 @@ class MavlinkLink:
         return int((self._clock() - self._start_s) * 1000.0)
 
     def _run(self) -> None:
+        if self.config.realtime_priority and hasattr(os, "sched_setscheduler"):
+            try:
+                os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(REALTIME_PRIORITY))
+            except OSError:
+                log.warning("real-time priority refused; the setpoint stream runs at normal priority")
         period = 1.0 / self.config.setpoint_rate_hz
         next_tick = time.monotonic()
         next_heartbeat = next_tick
@@ -404,9 +414,8 @@ class MavlinkLink:
             if now < next_tick:
                 time.sleep(next_tick - now)
                 continue
-            # A late tick restarts the deadlines instead of bursting to catch up: the vehicles
-            # see one longer gap rather than a long gap followed by a double send.
-            next_tick = now + period if now - next_tick > _LATE_RESYNC_FRACTION * period else next_tick + period
+            # Absolute deadlines keep the average rate exact; only a scheduler far behind restarts them.
+            next_tick = now + period if now - next_tick > _LATE_RESYNC_PERIODS * period else next_tick + period
             self._stream_setpoints()
             if now >= next_heartbeat:
                 next_heartbeat = now + GCS_HEARTBEAT_PERIOD_S
