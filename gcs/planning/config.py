@@ -11,6 +11,12 @@ NonNegativeFloat = Annotated[float, Field(ge=0.0, allow_inf_nan=False)]
 Fraction = Annotated[float, Field(gt=0.0, lt=1.0, allow_inf_nan=False)]
 
 
+class ConfigPart(BaseModel):
+    """Base of nested parts of planner configs: unknown keys are errors, values are immutable."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
 class PlannerConfig(BaseModel):
     """Base of every planner config: unknown keys are errors, values are immutable.
 

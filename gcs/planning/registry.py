@@ -15,6 +15,7 @@ from gcs.planning.base import Planner
 from gcs.planning.config import PlannerConfig
 from gcs.planning.olfati_saber import OlfatiSaberConfig, OlfatiSaberPlanner
 from gcs.planning.pipeline import PipelineConfig, PipelinePlanner
+from gcs.planning.shapes import ShapesConfig, ShapesPlanner
 from gcs.virtual_world.world import World
 
 DEFAULT_PLANNER = "pipeline"
@@ -26,6 +27,7 @@ PlannerFactory = Callable[..., Planner]
 _REGISTRY: dict[str, tuple[type[PlannerConfig], PlannerFactory]] = {
     "pipeline": (PipelineConfig, PipelinePlanner),
     "olfati_saber": (OlfatiSaberConfig, OlfatiSaberPlanner),
+    "shapes": (ShapesConfig, ShapesPlanner),
 }
 
 

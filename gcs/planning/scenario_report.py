@@ -94,7 +94,7 @@ def compute_metrics(run: ScenarioRun) -> dict[str, Any]:
 
 
 def plot_top_view(run: ScenarioRun, path: Path) -> None:
-    """Top view (x-y) of the obstacles, the paths, starts (o) and goals (x), saved as PNG."""
+    """Top view (x-y) of the obstacles, flown paths (solid), references (dotted), starts (o), goals (x), as PNG."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -116,6 +116,7 @@ def plot_top_view(run: ScenarioRun, path: Path) -> None:
     colours = plt.get_cmap("tab10")
     for i in range(run.position.shape[1]):
         colour = colours(i % 10)
+        axes.plot(run.reference[:, i, 0], run.reference[:, i, 1], color=colour, linewidth=0.6, linestyle=":")
         axes.plot(run.position[:, i, 0], run.position[:, i, 1], color=colour, linewidth=1.2)
         axes.plot(*run.position[0, i, :2], "o", color=colour)
         if np.all(np.isfinite(run.goal[i])):
