@@ -265,7 +265,9 @@ def _check_units(
         )
     predicted = rotation[:, :2, 2] * (thrust / mass)[:, None]  # horizontal thrust acceleration
     valid = np.isfinite(acceleration[:, 0])
-    measured_h, predicted_h = acceleration[valid, :2].ravel(), predicted[valid].ravel()
+    # Per-axis means removed: a steady tilt against wind legitimately moves nothing.
+    measured_h = (acceleration[valid, :2] - acceleration[valid, :2].mean(axis=0)).ravel()
+    predicted_h = (predicted[valid] - predicted[valid].mean(axis=0)).ravel()
     if np.mean(predicted_h**2) > _MIN_TILT_ACCELERATION_M_S2**2 and np.std(measured_h) > 0:
         correlation = float(np.corrcoef(measured_h, predicted_h)[0, 1])
         if correlation < _MIN_ATTITUDE_CORRELATION:
