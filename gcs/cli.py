@@ -17,6 +17,7 @@ COMMANDS = {
     "export": "Write one agent of a recorded session (.mcap) as a flight-log CSV for the gap tool.",
     "recover": "Rewrite a session recording cut off by a crash as a complete MCAP, reporting what was kept.",
     "gap": "Sim-to-real gap: which unmodelled effect separates flight logs from the simulator, and where.",
+    "vehicle": "Vehicle modelling: rotor constants from bench data, twin from the gap tool's effects, HTML report.",
     "scenario": "Run a full scenario (world, agents, planner, controller) headless; metrics JSON and top-view PNG.",
 }
 
