@@ -16,6 +16,7 @@ agents (`PathBank`), so sampling all agents is one vectorized interpolation.
 from __future__ import annotations
 
 import numpy as np
+from scipy.interpolate import CubicSpline
 
 from gcs.types import TrajectorySample
 
@@ -96,21 +97,22 @@ def time_path(
         still = np.repeat(points[:1], 2, axis=0)
         return still, np.zeros_like(still), np.zeros_like(still), 0.0
     arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(points, axis=0), axis=1))])
-    samples = max(int(np.ceil(arc[-1] / _PROFILE_DS_M)) + 1, 3)
+    samples = max(int(np.ceil(arc[-1] / _PROFILE_DS_M)) + 1, 4)
     s = np.linspace(0.0, arc[-1], samples)
-    dense = np.stack([np.interp(s, arc, points[:, axis]) for axis in range(3)], axis=1)
-    tangent = np.gradient(dense, s, axis=0)
-    curvature = np.linalg.norm(np.gradient(tangent, s, axis=0), axis=1)
+    # A C2 cubic spline through dense samples of the polyline: the arc chords' kinks become smooth curvature.
+    curve = CubicSpline(s, np.stack([np.interp(s, arc, points[:, axis]) for axis in range(3)], axis=1))
+    curvature = np.linalg.norm(curve(s, 2), axis=1)
     v = _speed_profile(s, curvature, speed_m_s, acceleration_m_s2, lateral)
     mean_v = np.maximum(0.5 * (v[1:] + v[:-1]), 1e-6)
     times = np.concatenate([[0.0], np.cumsum(np.diff(s) / mean_v)])
     total = float(times[-1])
     t = np.arange(0.0, total + TABLE_DT_S, TABLE_DT_S)
     s_of_t = np.interp(t, times, s)
-    position = np.stack([np.interp(s_of_t, arc, points[:, axis]) for axis in range(3)], axis=1)
-    velocity = np.gradient(position, TABLE_DT_S, axis=0)
-    velocity[0] = velocity[-1] = 0.0
-    acceleration = np.gradient(velocity, TABLE_DT_S, axis=0)
+    s_dot = np.interp(s_of_t, s, v)
+    s_ddot = np.gradient(s_dot, TABLE_DT_S)
+    position = curve(s_of_t)
+    velocity = s_dot[:, None] * curve(s_of_t, 1)
+    acceleration = s_ddot[:, None] * curve(s_of_t, 1) + (s_dot**2)[:, None] * curve(s_of_t, 2)
     return position, velocity, acceleration, total
 
 

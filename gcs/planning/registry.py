@@ -11,10 +11,12 @@ from pathlib import Path
 from typing import Any
 
 from gcs.config_files import ConfigError, load_yaml_model, resolve_config, validate_mapping
+from gcs.planning.apf3d import Apf3dConfig, Apf3dPlanner
 from gcs.planning.base import Planner
 from gcs.planning.config import PlannerConfig
 from gcs.planning.olfati_saber import OlfatiSaberConfig, OlfatiSaberPlanner
 from gcs.planning.pipeline import PipelineConfig, PipelinePlanner
+from gcs.planning.reynolds import ReynoldsConfig, ReynoldsPlanner
 from gcs.planning.shapes import ShapesConfig, ShapesPlanner
 from gcs.virtual_world.world import World
 
@@ -27,6 +29,8 @@ PlannerFactory = Callable[..., Planner]
 _REGISTRY: dict[str, tuple[type[PlannerConfig], PlannerFactory]] = {
     "pipeline": (PipelineConfig, PipelinePlanner),
     "olfati_saber": (OlfatiSaberConfig, OlfatiSaberPlanner),
+    "reynolds": (ReynoldsConfig, ReynoldsPlanner),
+    "apf3d": (Apf3dConfig, Apf3dPlanner),
     "shapes": (ShapesConfig, ShapesPlanner),
 }
 

@@ -1,0 +1,22 @@
+# 3-D artificial potential field with combined threats, vertical escape and spatial-arc
+# corner smoothing (APF-3D, DESIGN §4). Lengths in metres.
+planner: apf3d
+k_a: 1.0                   # attraction gain [-]
+v_a: 100.0                 # attraction scale V_a [m^2]
+k_r: 1.0                   # repulsion gain [-]
+threat_gain: 1.0           # L_i of a single obstacle [-]
+influence_m: 1.0           # r_i: repulsion range beyond a threat surface [m]
+d_judge_m: 1.0             # threats with centres closer than this merge [m]
+amplification: 1.5         # gain factor of a combined threat [-]
+step_m: 0.1                # delta: step along the field [m]
+max_steps: 3000            # field steps before NO_PATH [-]
+goal_tolerance_m: 0.2      # field following ends this close to the goal [m]
+trap_window: 30            # steps over which progress is measured [-]
+trap_progress_m: 0.3       # less progress than this over the window is a trap [m]
+dz_m: 0.5                  # vertical escape: lower a combined threat's centre by dz [m]
+k_a_reduction: 0.5         # else multiply k_a by this [-]
+waypoint_stride: 5         # keep every n-th field point before smoothing [-]
+corner_fraction: 0.4       # f of the spatial-arc smoothing [-]
+speed_m_s: 1.5             # cruise speed [m/s]
+acceleration_m_s2: 2.0     # tangential and centripetal limit [m/s^2]
+clearance_margin_m: 0.05   # refuse paths closer than radius + this to an obstacle [m]
