@@ -27,16 +27,26 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     p = sub.add_parser("diagnose", help="fit, select and score the effects of DESIGN §7 on flight logs")
     p.add_argument("fit", nargs="+", type=Path, help="flight-log CSVs to fit on (DESIGN §8)")
     p.add_argument("--holdout", nargs="+", type=Path, required=True, help="flight-log CSVs to score on")
-    p.add_argument("--vehicle", help="vehicle config (name or path): its motor lag, rotor drag and inflow loss "
-                   "are part of the nominal model; needed for --write-vehicle")
+    p.add_argument(
+        "--vehicle",
+        help="vehicle config (name or path): its motor lag, rotor drag and inflow loss "
+        "are part of the nominal model; needed for --write-vehicle",
+    )
     p.add_argument("--json", type=Path, help="write the diagnosis as JSON here")
     p.add_argument("--report", type=Path, help="write an HTML report with plots here")
     p.add_argument("--write-vehicle", type=Path, help="write --vehicle with the fitted effects to this YAML")
+    p.add_argument("--closed-loop", action="store_true", help="fly the held-out logs' sp_* references with the "
+                   "simulator, nominal and fitted, and report the position gap to the log (needs --vehicle)")
+    p.add_argument("--controller", default="rpt", help="controller for --closed-loop (default rpt)")
+    p.add_argument("--controller-config", help="controller config name or path for --closed-loop")
     p.add_argument("--window", type=float, default=0.25, help="Savitzky-Golay window [s] (default 0.25)")
     p.add_argument("--alpha", type=float, default=0.01, help="family-wise test level per step (default 0.01)")
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.closed_loop and not args.vehicle:
+        print("gcs gap diagnose: --closed-loop needs --vehicle (the model to simulate)", file=sys.stderr)
+        return 2
     if args.write_vehicle and not args.vehicle:
         print("gcs gap diagnose: --write-vehicle needs --vehicle (the config to add the effects to)", file=sys.stderr)
         return 2
@@ -45,13 +55,25 @@ def run(args: argparse.Namespace) -> int:
     holdout = group_flights(load_flight_logs(args.holdout))
     result = diagnose(fit, holdout, vehicle=vehicle, window_s=args.window, alpha=args.alpha)
     document = result.to_json()
+    if args.closed_loop and vehicle is not None:
+        from gcs.sim2real.closed_loop import closed_loop_gap
+
+        document["closed_loop"] = closed_loop_gap(
+            [log for group in holdout for log in group], vehicle, result.effects_config(),
+            controller=args.controller, controller_config=args.controller_config,
+        )
+        if "before" in document["closed_loop"]:
+            print(f"  closed-loop position gap: {document['closed_loop']['before']:.4f} -> "
+                  f"{document['closed_loop']['after']:.4f} m")
     print(result.conclusion())
     for entry in document["selected"]:
         values = ", ".join(f"{k}={v:.4g}" for k, v in entry["params"].items())
         print(f"  {entry['effect']}: {values}")
     gap = document["gap"]
-    print(f"  held-out residual RMS {gap['holdout']['before']:.4f} -> {gap['holdout']['after']:.4f} m/s^2 "
-          f"(noise floor {gap['noise_floor']:.4f})")
+    print(
+        f"  held-out residual RMS {gap['holdout']['before']:.4f} -> {gap['holdout']['after']:.4f} m/s^2 "
+        f"(noise floor {gap['noise_floor']:.4f})"
+    )
     for horizon, values in document["prediction"].items():
         print(f"  open-loop position error at {horizon}: {values['before']:.4f} -> {values['after']:.4f} m")
     for entry in document["localization"][:3]:

@@ -81,3 +81,15 @@ def test_cli_writes_json_report_and_vehicle(flights, tmp_path):
     reloaded = load_vehicle(fitted)
     assert reloaded.effects.rotor_drag is not None
     assert reloaded.effects.rotor_drag.dx == pytest.approx(0.35, rel=0.15)
+
+
+def test_closed_loop_gap_shrinks_with_the_true_effects():
+    vehicle = load_vehicle("nuswarm")
+    effects = effects_config({"wind": {"ax": 0.5, "ay": 0.0, "az": 0.0}, "thrust_scale": {"k": 0.92}})
+    # PD has no integral action, so wind and a thrust error leave offsets the nominal twin does not have.
+    logs = fly(vehicle, [FlightJob("steps", effects, "cl")], rng=np.random.default_rng(3), duration_s=8.0,
+               controller="pd")
+    from gcs.sim2real.closed_loop import closed_loop_gap
+
+    gap = closed_loop_gap([logs[0][0]], vehicle, effects, controller="pd")
+    assert gap["after"] < 0.5 * gap["before"]

@@ -1,0 +1,95 @@
+"""Closed-loop gap: the logged references flown by our Simulator, nominal vs fitted effects, against the log.
+
+For each log with position-controller references (sp_* columns) the Simulator starts from the
+logged initial state, a controller tracks the logged references at the log rate (zero-order
+hold), once with the nominal vehicle and once with the fitted effects (two agents of one
+vectorized simulation, far apart), and the simulated positions are compared with the logged
+ones: RMS position error [m] over the flight. Uses the simulator and controllers, so it sits
+above the pure analysis modules.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+
+from gcs.control.registry import make_controller
+from gcs.flightlog import FlightLog
+from gcs.geometry import quat_normalize
+from gcs.sim_agents import Simulator
+from gcs.types import QuadState, TrajectorySample
+from gcs.vehicle import EffectsConfig, VehicleConfig
+
+_SEPARATION_M = 200.0
+
+
+def fly_references(
+    log: FlightLog,
+    vehicles: Sequence[VehicleConfig],
+    *,
+    controller: str = "rpt",
+    controller_config: Mapping[str, Any] | None = None,
+) -> np.ndarray:
+    """Positions [m; ENU] (V, T, 3) of each vehicle flying the log's references from its initial state."""
+    if log.reference is None:
+        raise ValueError(f"{log.source}: no sp_* reference columns; the closed-loop gap needs them")
+    n = len(vehicles)
+    offset = np.zeros((n, 3))
+    offset[:, 0] = _SEPARATION_M * np.arange(n)
+    dt = float(np.median(np.diff(log.t)))
+    velocity0 = (log.position[min(5, len(log) - 1)] - log.position[0]) / (dt * min(5, len(log) - 1))
+    state = QuadState(
+        position=log.position[0] + offset,
+        velocity=np.tile(velocity0, (n, 1)),
+        quaternion=np.tile(quat_normalize(log.quaternion[0]), (n, 1)),
+        body_rates=np.zeros((n, 3)),
+        rotor_speeds=np.array([[v.hover_rotor_speed_rad_s] * 4 for v in vehicles]),
+    )
+    sim = Simulator(list(vehicles), initial_state=state)
+    control = make_controller(controller, sim.params, controller_config)
+    steps = max(round(dt * sim.rate_hz), 1)
+    reference = log.reference
+    out = np.zeros((n, len(log), 3))
+    for k in range(len(log)):
+        row = reference[k]
+        target = TrajectorySample(
+            position=np.tile(row[0:3], (n, 1)) + offset,
+            velocity=np.tile(row[3:6], (n, 1)),
+            acceleration=np.tile(row[6:9], (n, 1)),
+            yaw=np.full(n, row[9]),
+        )
+        out[:, k] = sim.state.position - offset
+        sim.step(control.compute(sim.state, target, dt), steps=steps)
+    return out
+
+
+def closed_loop_gap(
+    logs: Sequence[FlightLog],
+    vehicle: VehicleConfig,
+    effects: EffectsConfig,
+    *,
+    controller: str = "rpt",
+    controller_config: Mapping[str, Any] | None = None,
+) -> dict[str, Any]:
+    """RMS position error [m] of the simulated against the logged flights, nominal ("before") and fitted ("after")."""
+    nominal = vehicle.with_effects(EffectsConfig())
+    fitted = vehicle.with_effects(effects)
+    flights = []
+    squared = np.zeros(2)
+    count = 0
+    for log in logs:
+        if log.reference is None:
+            continue
+        simulated = fly_references(log, [nominal, fitted], controller=controller, controller_config=controller_config)
+        error = np.sum((simulated - log.position[None]) ** 2, axis=2)  # (2, T)
+        squared += error.sum(axis=1)
+        count += error.shape[1]
+        rms = np.sqrt(error.mean(axis=1))
+        flights.append({"flight": log.source, "before": float(rms[0]), "after": float(rms[1])})
+    if not count:
+        return {"flights": [], "note": "no log has sp_* reference columns"}
+    total = np.sqrt(squared / count)
+    return {"before": float(total[0]), "after": float(total[1]), "flights": flights,
+            "units": "RMS position error of the simulated flight against the log [m]", "controller": controller}
