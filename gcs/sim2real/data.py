@@ -32,6 +32,8 @@ _MAX_PLAUSIBLE_ACCELERATION_M_S2 = 60.0
 _MIN_UPRIGHT_COSINE = 0.3
 _MIN_TILT_ACCELERATION_M_S2 = 0.3
 _MIN_ATTITUDE_CORRELATION = 0.5
+_MAX_STEADY_LEAN_ACCELERATION_M_S2 = 3.0
+"""A steady horizontal thrust component this large (a ~17 deg lean) is a convention error, not wind."""
 
 
 @dataclass(frozen=True)
@@ -265,6 +267,22 @@ def _check_units(
         )
     predicted = rotation[:, :2, 2] * (thrust / mass)[:, None]  # horizontal thrust acceleration
     valid = np.isfinite(acceleration[:, 0])
+    # Thrust against what the motion needs, m |a + g e3| (m g in hover), over the whole flight.
+    needed = mass * np.linalg.norm(acceleration[valid] + np.array([0.0, 0.0, GRAVITY_M_S2]), axis=1)
+    ratio = float(np.median(thrust[valid] / np.maximum(needed, 1e-9)))
+    low, high = _THRUST_RATIO_RANGE
+    if not low <= ratio <= high:
+        raise FlightLogError(
+            f"{name}: column 'thrust' is {ratio:.2f} x the thrust the motion needs (m g in hover, mass {mass} kg "
+            "from the sidecar); it must be the collective thrust command in newtons (normalised 0..1 or grams "
+            "by mistake, or a wrong 'mass'?)"
+        )
+    lean = float(np.linalg.norm(predicted[valid].mean(axis=0) - acceleration[valid, :2].mean(axis=0)))
+    if lean > _MAX_STEADY_LEAN_ACCELERATION_M_S2:
+        raise FlightLogError(
+            f"{name}: columns 'qw,qx,qy,qz' lean the thrust by a steady {lean:.1f} m/s^2 that the motion does not "
+            "show; expected scalar-first (w, x, y, z) body(FLU)->world (xyzw order or world->body by mistake?)"
+        )
     # Per-axis means removed: a steady tilt against wind legitimately moves nothing.
     measured_h = (acceleration[valid, :2] - acceleration[valid, :2].mean(axis=0)).ravel()
     predicted_h = (predicted[valid] - predicted[valid].mean(axis=0)).ravel()
@@ -276,13 +294,3 @@ def _check_units(
                 f"{correlation:.2f} between measured and thrust-tilt acceleration); expected scalar-first (w, x, y, z) "
                 "body(FLU)->world (xyzw order, world->body or NED by mistake?)"
             )
-    # Thrust against what the motion needs, m |a + g e3| (m g in hover), over the whole flight.
-    needed = mass * np.linalg.norm(acceleration[valid] + np.array([0.0, 0.0, GRAVITY_M_S2]), axis=1)
-    ratio = float(np.median(thrust[valid] / np.maximum(needed, 1e-9)))
-    low, high = _THRUST_RATIO_RANGE
-    if not low <= ratio <= high:
-        raise FlightLogError(
-            f"{name}: column 'thrust' is {ratio:.2f} x the thrust the motion needs (m g in hover, mass {mass} kg "
-            "from the sidecar); it must be the collective thrust command in newtons (normalised 0..1 or grams "
-            "by mistake, or a wrong 'mass'?)"
-        )
