@@ -60,7 +60,7 @@ def create_app(
         station.control(0.0)  # warm up the first (allocating) calls before the clock starts
         dispatcher = CommandDispatcher(station, clock)
         dispatcher.bind(asyncio.get_running_loop())
-        ctx = ServerContext(assembly, dispatcher, settings.token or secrets.token_urlsafe(18), clock)
+        ctx = ServerContext(assembly, dispatcher, settings.token or secrets.token_hex(16), clock)
         if rest_url is not None:
             ctx.urls.update(rest=f"{rest_url}/api", docs=f"{rest_url}/docs")
         ui = None

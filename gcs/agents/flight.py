@@ -90,7 +90,10 @@ class FlightManager:
         return int(self.states.shape[0])
 
     def in_states(self, *states: FlightState) -> np.ndarray:
-        return np.isin(self.states, np.array(states, dtype=np.int8))
+        """(N,) bool: agents in any of `states` (a table lookup, cheaper than np.isin)."""
+        table = np.zeros(len(FlightState), dtype=bool)
+        table[list(states)] = True
+        return table[self.states]
 
     def command(
         self,
@@ -203,10 +206,8 @@ class FlightManager:
     def motor_modes(self) -> np.ndarray:
         """MotorMode (N,) int8 of each agent from its state."""
         modes = np.full(self.count, MotorMode.OFF, dtype=np.int8)
-        modes[np.isin(self.states, np.array(list(AIRBORNE_STATES | {FlightState.LINK_LOST}), dtype=np.int8))] = (
-            MotorMode.FLY
-        )
-        modes[np.isin(self.states, np.array(list(MOTORS_IDLE_STATES), dtype=np.int8))] = MotorMode.IDLE
+        modes[self.in_states(*AIRBORNE_STATES, FlightState.LINK_LOST)] = MotorMode.FLY
+        modes[self.in_states(*MOTORS_IDLE_STATES)] = MotorMode.IDLE
         return modes
 
     def detect_events(self, time_s: float, telemetry: Telemetry, reached: np.ndarray | None = None) -> list[Command]:

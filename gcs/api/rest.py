@@ -300,6 +300,7 @@ def install(app: FastAPI) -> None:
         for item in error.errors():
             location = ".".join(str(part) for part in item.get("loc", ()))
             reasons.append(f"{location}: {item.get('msg', 'invalid')}")
-        return JSONResponse(
-            {"detail": error.errors(), "reason": "; ".join(reasons) or "invalid request"}, status_code=422
-        )
+        # Only location, message and type: the rejected input itself may not be JSON (NaN, bytes).
+        detail = [{"loc": list(e.get("loc", ())), "msg": e.get("msg", ""), "type": e.get("type", "")}
+                  for e in error.errors()]
+        return JSONResponse({"detail": detail, "reason": "; ".join(reasons) or "invalid request"}, status_code=422)

@@ -13,6 +13,7 @@ from __future__ import annotations
 import contextlib
 import multiprocessing
 import multiprocessing.connection
+import signal
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -111,6 +112,8 @@ class InlinePlannerRunner:
 
 
 def _worker(connection: multiprocessing.connection.Connection, make: PlannerMaker, horizon: tuple[float, int]) -> None:
+    # Ctrl-C reaches the whole process group; the server shuts this process down itself.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     planner = make()
     dt_s, steps = horizon
     connection.send(("ready", None))
@@ -159,6 +162,7 @@ class ProcessPlannerRunner:
         if kind != "ready":
             raise RuntimeError("the planner process failed to start")
         self._busy = False
+        self._dead = False
         self.table: PlanTable | None = None
         self.last_update_s = 0.0
 
@@ -169,14 +173,26 @@ class ProcessPlannerRunner:
     def submit(self, inputs: PlanningInput) -> None:
         if self._busy:
             raise RuntimeError("the planner is still busy with the previous update")
-        self._connection.send(inputs)
+        try:
+            self._connection.send(inputs)
+        except (OSError, ValueError):
+            self._dead = True
         self._busy = True
 
     def poll(self) -> PlanUpdate | BaseException | None:
-        if not self._busy or not self._connection.poll(0):
+        if not self._busy:
             return None
+        try:
+            if not self._dead and not self._connection.poll(0):
+                return None
+            if self._dead:
+                raise EOFError
+            kind, payload = self._connection.recv()
+        except (EOFError, OSError):
+            self._dead = True
+            self._busy = False
+            return RuntimeError("the planner process has exited; agents on a mission hold their last references")
         self._busy = False
-        kind, payload = self._connection.recv()
         if kind == "error":
             return RuntimeError(str(payload))
         update, table, elapsed = payload

@@ -135,21 +135,25 @@ class FixedRateScheduler:
         self._run_until(self.steps + steps, timed=False)
 
     def run_due(self) -> None:
-        """Run every tick due by now on the clock (call on each wake)."""
+        """Run the ticks due by now on the clock, up to the next control boundary, then return.
+
+        Returning after at most one control period of work lets the event loop serve other
+        callbacks (an e-stop from REST or the UI) between segments while catching up.
+        """
         if not self.started:
             self.start()
-        while True:
-            due = math.floor((self.clock() - self._t0) / self.dt) + 1
-            if due <= self.steps:
-                return
-            backlog = due - self.steps
-            if backlog > self.max_catch_up_steps:
-                skipped = backlog - self.max_catch_up_steps
-                self.physics.skipped += skipped
-                self.physics.overruns += skipped
-                self._t0 += skipped * self.dt
-                due -= skipped
-            self._run_until(due, timed=True)
+        due = math.floor((self.clock() - self._t0) / self.dt) + 1
+        if due <= self.steps:
+            return
+        backlog = due - self.steps
+        if backlog > self.max_catch_up_steps:
+            skipped = backlog - self.max_catch_up_steps
+            self.physics.skipped += skipped
+            self.physics.overruns += skipped
+            self._t0 += skipped * self.dt
+            due -= skipped
+        boundary = self.steps + self.control_every - self.steps % self.control_every
+        self._run_until(min(due, boundary), timed=True)
 
     def _run_until(self, target: int, *, timed: bool) -> None:
         clock = self.clock
@@ -179,7 +183,7 @@ class FixedRateScheduler:
         stats.record(late, busy, overruns=int(late > stats.tolerance_s))
 
     async def run(self, stop: asyncio.Event, sleep: Callable[[float], Awaitable[object]] = asyncio.sleep) -> None:
-        """Run until `stop` is set, sleeping until the next physics deadline between wakes."""
+        """Run until `stop` is set, sleeping until the next physics deadline between wakes (0 when behind)."""
         self.start()
         while not stop.is_set():
             self.run_due()

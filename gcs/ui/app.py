@@ -47,8 +47,10 @@ class OperatorUi:
         self.server.gui.configure_theme(control_width="large", dark_mode=False)
         bounds = station.world.bounds
         center = 0.5 * (bounds.min_m + bounds.max_m)
-        self.server.initial_camera.position = (float(bounds.min_m[0]) - 6.0, float(bounds.min_m[1]) - 6.0, 12.0)
-        self.server.initial_camera.look_at = (float(center[0]), float(center[1]), 0.0)
+        # From behind the start side (west), looking along the flight direction.
+        start = station.world.start_region.center_m if station.world.start_region is not None else center
+        self.server.initial_camera.position = (float(start[0]) - 6.0, float(start[1]) - 9.0, 7.0)
+        self.server.initial_camera.look_at = (float(center[0]) - 2.0, float(center[1]), 0.5)
         self.scene = SceneView(self.server.scene, station.world, station.registry)
         self.panel = ControlPanel(
             self.server.gui,

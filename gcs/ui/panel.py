@@ -82,6 +82,7 @@ class ControlPanel:
                     {"label": "max tracking error [m]", "stroke": "#ff7a1e", "width": 2},
                 ),
                 title="selection",
+                scales={"x": {"time": False}},
                 aspect=1.6,
             )
         self._summary_text = self._table_text = ""

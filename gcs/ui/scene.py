@@ -23,7 +23,7 @@ SAFE_RGB = (150, 150, 150)
 COLLIDING_RGB = (255, 30, 30)
 GOAL_RGB = (60, 220, 90)
 PLAN_RGB = (255, 220, 0)
-AGENT_SCALE_M = 0.18
+AGENT_SCALE_M = 0.25
 """Drawn size of an agent [m] (larger than a 12 cm drone so it is visible from afar)."""
 LABEL_MOVE_THRESHOLD_M = 0.02
 """A label is re-sent only after its agent moved this far [m]."""

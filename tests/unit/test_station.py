@@ -122,8 +122,11 @@ def test_scheduler_interleaves_ticks_and_counts_overruns() -> None:
         on_planning=lambda t: calls.append(("planning", t)),
     )
     scheduler.start()
-    clock.now += 0.1 - 1e-9  # 50 steps due (0 .. 49)
+    clock.now += 0.1 - 1e-9  # 50 steps due (0 .. 49), run one control period per call
     scheduler.run_due()
+    assert scheduler.steps == 10
+    for _ in range(4):
+        scheduler.run_due()
     assert scheduler.steps == 50 and sum(steps) == 50
     assert [name for name, _ in calls].count("control") == 5
     assert [name for name, _ in calls].count("planning") == 1
@@ -133,7 +136,8 @@ def test_scheduler_interleaves_ticks_and_counts_overruns() -> None:
     scheduler.run_due()
     assert scheduler.control.overruns == before
     clock.now += 10.0  # a stall far beyond the catch-up window: skipped, counted, re-anchored
-    scheduler.run_due()
+    for _ in range(30):
+        scheduler.run_due()
     assert scheduler.physics.skipped > 4000
     assert scheduler.deadline(scheduler.steps) > clock.now - 0.01
 

@@ -1,0 +1,83 @@
+"""`gcs up`: the operator server (REST API + viser 3D view) on localhost, default demo without arguments."""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import contextlib
+import sys
+from typing import Any
+
+from gcs.runtime.context import ServerContext
+from gcs.runtime.settings import DEFAULT_SERVER_CONFIG, load_server_settings
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--config", default=DEFAULT_SERVER_CONFIG,
+        help="server config: a name in configs/server/ or a YAML path (default: %(default)s, the forest demo)",
+    )
+    parser.add_argument("--world", help="world config name or path (configs/worlds/)")
+    parser.add_argument("--physical", type=int, metavar="N", help="number of (simulated stand-ins for) physical agents")
+    parser.add_argument("--virtual", type=int, metavar="N", help="number of virtual agents")
+    parser.add_argument("--vehicle", help="vehicle config of every agent (configs/vehicles/)")
+    parser.add_argument("--planner", help="planner name (pipeline, olfati_saber, ...; direct = obstacle-blind test)")
+    parser.add_argument("--controller", help="controller name (rpt, pd, geometric, bounded)")
+    parser.add_argument("--host", help="bind address (default 127.0.0.1)")
+    parser.add_argument("--port", type=int, dest="rest_port", help="REST API port (0: any free port)")
+    parser.add_argument("--ui-port", type=int, dest="viser_port", help="viser UI port (moves up if busy)")
+    parser.add_argument("--token", help="bearer token for control actions (default: generated and printed)")
+    parser.add_argument("--no-ui", action="store_true", help="REST API only, no viser view")
+    parser.add_argument("--seed", type=int, help="seed of the simulator and planners")
+
+
+def overrides_from(args: argparse.Namespace) -> dict[str, Any]:
+    """Settings fields given on the command line."""
+    overrides: dict[str, Any] = {}
+    for name in ("world", "planner", "controller", "host", "rest_port", "viser_port", "token", "seed"):
+        value = getattr(args, name, None)
+        if value is not None:
+            overrides[name] = value
+    if args.no_ui:
+        overrides["ui"] = False
+    if args.physical is not None or args.virtual is not None or args.vehicle is not None:
+        base = load_server_settings(args.config)
+        vehicle = args.vehicle or base.swarm[0].vehicle
+        physical = args.physical if args.physical is not None else sum(
+            g.count for g in base.swarm if g.kind == "physical"
+        )
+        virtual = args.virtual if args.virtual is not None else sum(g.count for g in base.swarm if g.kind == "virtual")
+        groups = [{"count": physical, "kind": "physical", "vehicle": vehicle}] if physical else []
+        groups += [{"count": virtual, "kind": "virtual", "vehicle": vehicle}] if virtual else []
+        if not groups:
+            raise ValueError("the swarm needs at least one agent (--physical or --virtual > 0)")
+        overrides["swarm"] = groups
+    return overrides
+
+
+def announce(ctx: ServerContext) -> None:
+    station = ctx.station
+    registry = station.registry
+    physical = int(registry.physical.sum())
+    print(
+        f"gcs up: {registry.count} agents ({physical} physical stand-ins, {registry.count - physical} virtual) "
+        f"in world {station.world.name!r}, planner {station.planner_name}, controller {station.controller_name}",
+        flush=True,
+    )
+    if "ui" in ctx.urls:
+        print(f"  3D view (browser): {ctx.urls['ui']}", flush=True)
+    print(f"  REST API:          {ctx.urls.get('rest', '?')}   (OpenAPI docs: {ctx.urls.get('docs', '?')})", flush=True)
+    print(f"  control token:     {ctx.token}", flush=True)
+    rest = ctx.urls.get("rest", "")
+    print(f"  example: curl -X POST -H 'Authorization: Bearer {ctx.token}' {rest}/swarm/arm", flush=True)
+    print("  Ctrl-C stops the server (every agent's motors are commanded off first).", flush=True)
+
+
+def run(args: argparse.Namespace) -> int:
+    from gcs.server import serve  # heavy imports (viser, uvicorn) only for this command
+
+    settings = load_server_settings(args.config, **overrides_from(args))
+    with contextlib.suppress(KeyboardInterrupt):
+        asyncio.run(serve(settings, on_ready=announce))
+    print("gcs up: stopped", file=sys.stderr)
+    return 0
