@@ -67,7 +67,7 @@ def fly_rotorpy(vehicle_params: dict, pattern: str, duration_s: float, rng: np.r
     state = {"x": start.copy(), "v": np.zeros(3), "q": np.array([0, 0, 0, 1.0]), "w": np.zeros(3),
              "wind": np.zeros(3), "rotor_speeds": np.full(4, w0)}
     vehicle = Multirotor(vehicle_params, initial_state=state, control_abstraction="cmd_motor_speeds",
-                         integrator_kwargs={"method": "RK45", "max_step": 0.002})
+                         integrator_kwargs={"method": "RK45", "max_step": 0.005})
     count = int(duration_s / DT)
     p, q, thrust = np.zeros((count, 3)), np.zeros((count, 4)), np.zeros(count)
     for k in range(count):
