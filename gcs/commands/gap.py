@@ -4,8 +4,8 @@
         [--json out.json] [--report out.html] [--write-vehicle out.yaml]
 
 CSVs whose sidecars share a "flight" value are agents of one flight (neighbours for
-downwash); other CSVs are flights of their own. PX4 ULogs and MCAP sessions go through their
-converters to this CSV format first (`gcs.sim2real.inputs.load_flight_logs` is the hook).
+downwash); other CSVs are flights of their own. PX4 ULogs (`.ulg`, with --mass) and MCAP
+sessions (`.mcap`, every agent or those given with --agent) are converted on the fly.
 """
 
 from __future__ import annotations
@@ -32,11 +32,19 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="vehicle config (name or path): its motor lag, rotor drag and inflow loss "
         "are part of the nominal model; needed for --write-vehicle",
     )
+    p.add_argument("--mass", type=float, help="vehicle mass [kg] for PX4 ULog inputs (.ulg), which do not record it")
+    p.add_argument(
+        "--agent", action="append", help="agent id to take from MCAP session inputs (repeatable; default: every agent)"
+    )
     p.add_argument("--json", type=Path, help="write the diagnosis as JSON here")
     p.add_argument("--report", type=Path, help="write an HTML report with plots here")
     p.add_argument("--write-vehicle", type=Path, help="write --vehicle with the fitted effects to this YAML")
-    p.add_argument("--closed-loop", action="store_true", help="fly the held-out logs' sp_* references with the "
-                   "simulator, nominal and fitted, and report the position gap to the log (needs --vehicle)")
+    p.add_argument(
+        "--closed-loop",
+        action="store_true",
+        help="fly the held-out logs' sp_* references with the "
+        "simulator, nominal and fitted, and report the position gap to the log (needs --vehicle)",
+    )
     p.add_argument("--controller", default="rpt", help="controller for --closed-loop (default rpt)")
     p.add_argument("--controller-config", help="controller config name or path for --closed-loop")
     p.add_argument("--window", type=float, default=0.25, help="Savitzky-Golay window [s] (default 0.25)")
@@ -51,20 +59,25 @@ def run(args: argparse.Namespace) -> int:
         print("gcs gap diagnose: --write-vehicle needs --vehicle (the config to add the effects to)", file=sys.stderr)
         return 2
     vehicle = load_vehicle(args.vehicle) if args.vehicle else None
-    fit = group_flights(load_flight_logs(args.fit))
-    holdout = group_flights(load_flight_logs(args.holdout))
+    fit = group_flights(load_flight_logs(args.fit, mass_kg=args.mass, agents=args.agent))
+    holdout = group_flights(load_flight_logs(args.holdout, mass_kg=args.mass, agents=args.agent))
     result = diagnose(fit, holdout, vehicle=vehicle, window_s=args.window, alpha=args.alpha)
     document = result.to_json()
     if args.closed_loop and vehicle is not None:
         from gcs.sim2real.closed_loop import closed_loop_gap
 
         document["closed_loop"] = closed_loop_gap(
-            [log for group in holdout for log in group], vehicle, result.effects_config(),
-            controller=args.controller, controller_config=args.controller_config,
+            [log for group in holdout for log in group],
+            vehicle,
+            result.effects_config(),
+            controller=args.controller,
+            controller_config=args.controller_config,
         )
         if "before" in document["closed_loop"]:
-            print(f"  closed-loop position gap: {document['closed_loop']['before']:.4f} -> "
-                  f"{document['closed_loop']['after']:.4f} m")
+            print(
+                f"  closed-loop position gap: {document['closed_loop']['before']:.4f} -> "
+                f"{document['closed_loop']['after']:.4f} m"
+            )
     print(result.conclusion())
     for entry in document["selected"]:
         values = ", ".join(f"{k}={v:.4g}" for k, v in entry["params"].items())

@@ -14,10 +14,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--csv", type=Path, required=True, help="output flight-log CSV (sidecar JSON beside it)")
     parser.add_argument("--mass", type=float, required=True, help="vehicle mass [kg] (ULogs do not record it)")
     parser.add_argument("--hover-thrust", type=float, help="normalised hover thrust, overrides the log's estimate")
+    parser.add_argument(
+        "--airborne-only", action="store_true", help="keep only the longest airborne span (PX4's land detector)"
+    )
 
 
 def run(args: argparse.Namespace) -> int:
-    result = import_ulog(args.ulog, mass_kg=args.mass, hover_thrust=args.hover_thrust)
+    result = import_ulog(args.ulog, mass_kg=args.mass, hover_thrust=args.hover_thrust, airborne_only=args.airborne_only)
     path = write_flight_log(args.csv, result.log)
     log = result.log
     print(f"{args.ulog}: {len(log)} samples over {log.t[-1]:.1f} s (PX4 {log.meta['px4_version']})")

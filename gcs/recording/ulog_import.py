@@ -39,13 +39,17 @@ class UlogImport:
     notes: list[str] = field(default_factory=list)
 
 
-def import_ulog(path: str | Path, *, mass_kg: float, hover_thrust: float | None = None) -> UlogImport:
+def import_ulog(
+    path: str | Path, *, mass_kg: float, hover_thrust: float | None = None, airborne_only: bool = False
+) -> UlogImport:
     """Convert a PX4 ULog file to a `FlightLog` in ENU/FLU with thrust in newtons.
 
     Args:
         path: the .ulg file.
         mass_kg: vehicle mass [kg] (ULogs do not carry it).
         hover_thrust: normalised hover thrust (0..1) overriding the log's estimate.
+        airborne_only: keep only the longest span PX4's land detector calls airborne (what the
+            gap tool can analyse: on the ground the ground, not the thrust, holds the vehicle up).
     """
     from pyulog import ULog
 
@@ -78,6 +82,8 @@ def import_ulog(path: str | Path, *, mass_kg: float, hover_thrust: float | None 
     dropped = int(np.sum((t_us < window[0]) | (t_us > window[1])))
     if dropped:
         notes.append(f"{dropped} position sample(s) outside the span of attitude and thrust topics not written")
+    if airborne_only:
+        keep &= _airborne_span(path, topic, t_us, notes)
     t_us = t_us[keep]
     if t_us.size < 2:
         raise UlogImportError(f"{path}: vehicle_local_position, vehicle_attitude and the thrust never overlap in time")
@@ -115,6 +121,27 @@ def import_ulog(path: str | Path, *, mass_kg: float, hover_thrust: float | None 
         source=str(path),
     )
     return UlogImport(log=log, notes=notes)
+
+
+def _airborne_span(path: Path, topic: Any, t_us: np.ndarray, notes: list[str]) -> np.ndarray:
+    """Mask (T,) of the longest contiguous run of samples with vehicle_land_detected.landed == 0."""
+    detected = topic("vehicle_land_detected")
+    if detected is None or "landed" not in detected:
+        raise UlogImportError(f"{path}: no vehicle_land_detected topic, so the airborne part cannot be found")
+    airborne = _hold(detected["timestamp"].astype(np.int64), np.asarray(detected["landed"]) == 0, t_us)
+    if not np.any(airborne):
+        raise UlogImportError(f"{path}: the vehicle never left the ground (vehicle_land_detected.landed is always 1)")
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], airborne.astype(int), [0]])))
+    starts, ends = edges[::2], edges[1::2]
+    longest = int(np.argmax(ends - starts))
+    mask = np.zeros(t_us.shape, dtype=bool)
+    mask[starts[longest] : ends[longest]] = True
+    notes.append(
+        f"airborne only: kept {(t_us[ends[longest] - 1] - t_us[starts[longest]]) * _MICROSECONDS:.1f} s "
+        f"({len(starts)} airborne span(s) in the log, {int(np.sum(~mask))} sample(s) on the ground or in "
+        "shorter spans left out)"
+    )
+    return mask
 
 
 def _require(path: Path, data: dict[str, np.ndarray] | None, name: str) -> dict[str, np.ndarray]:

@@ -1,32 +1,53 @@
 """Reading flight logs for the gap tool and grouping agents into flights (the file edge).
 
-`load_flight_logs` is the hook for other formats: today it reads DESIGN §8 CSVs; PX4 ULog
-(`.ulg`) and MCAP sessions will be converted here once their converters exist (a later
-issue), so the analysis never sees anything but `FlightLog`.
+`load_flight_logs` reads DESIGN §8 CSVs and converts PX4 ULogs (`.ulg`, through
+`gcs.recording.ulog_import`, airborne part only; they need the vehicle mass) and recorded MCAP sessions
+(`.mcap`, every agent or the selected ones, through `gcs.recording.export`; the agents of
+one session form one flight), so the analysis never sees anything but `FlightLog`.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import replace
 from pathlib import Path
 
 from gcs.flightlog import FlightLog, FlightLogError, read_flight_log
 
 CONVERTERS: dict[str, str] = {".ulg": "PX4 ULog", ".mcap": "MCAP session"}
-"""Formats with a converter still to come (suffix -> description)."""
+"""Formats converted on the fly (suffix -> description)."""
 
 
-def load_flight_logs(paths: Sequence[Path]) -> list[FlightLog]:
-    """Read each path as a flight log; formats without a converter yet give a clear error."""
+def load_flight_logs(
+    paths: Sequence[Path], *, mass_kg: float | None = None, agents: Sequence[str] | None = None
+) -> list[FlightLog]:
+    """Read each path as flight logs.
+
+    Args:
+        paths: flight-log CSVs, PX4 ULogs or MCAP sessions.
+        mass_kg: vehicle mass [kg], required for ULogs (they do not record it).
+        agents: agent ids to take from MCAP sessions (all agents when None).
+    """
     logs = []
-    for path in paths:
-        suffix = Path(path).suffix.lower()
-        if suffix in CONVERTERS:
-            raise FlightLogError(
-                f"{path}: {CONVERTERS[suffix]} input needs its converter to the flight-log CSV (not available yet); "
-                "convert to DESIGN §8 CSV first"
-            )
-        logs.append(read_flight_log(path))
+    for path in map(Path, paths):
+        suffix = path.suffix.lower()
+        if suffix == ".ulg":
+            from gcs.recording.ulog_import import import_ulog
+
+            if mass_kg is None:
+                raise FlightLogError(f"{path}: a PX4 ULog does not record the vehicle mass; give --mass")
+            logs.append(import_ulog(path, mass_kg=mass_kg, airborne_only=True).log)
+        elif suffix == ".mcap":
+            from gcs.recording.export import export_agent
+            from gcs.recording.reader import read_session
+
+            session = read_session(path)
+            ids = list(agents) if agents else list(session.agents()["ids"])
+            for agent_id in ids:
+                log = export_agent(session, agent_id)
+                logs.append(replace(log, meta={**log.meta, "flight": str(path)}))
+        else:
+            logs.append(read_flight_log(path))
     return logs
 
 
