@@ -1,10 +1,10 @@
 """`gcs vehicle`: the vehicle-modelling workflow (issue #8, docs/vehicle-modelling.md).
 
-    gcs vehicle from-bench BENCH.csv [--inertia Ixx,Iyy,Izz | --inertia-file PENDULUM.csv] [--mass kg]
-        [--base configs/vehicles/X.yaml] [--current-limit A] --out configs/vehicles/NAME.yaml [--plot out.png]
-    gcs vehicle twin --vehicle base.yaml --gap gap.json --out twin.yaml
-    gcs vehicle report [--bench BENCH.csv] (--flights FIT.csv ... --holdout HOLD.csv ... | --session S.mcap)
-        [--vehicle base.yaml] --out report.html
+gcs vehicle from-bench BENCH.csv [--inertia Ixx,Iyy,Izz | --inertia-file PENDULUM.csv] [--mass kg]
+    [--base configs/vehicles/X.yaml] [--current-limit A] --out configs/vehicles/NAME.yaml [--plot out.png]
+gcs vehicle twin --vehicle base.yaml --gap gap.json --out twin.yaml
+gcs vehicle report [--bench BENCH.csv] (--flights FIT.csv ... --holdout HOLD.csv ... | --session S.mcap)
+    [--vehicle base.yaml] --out report.html
 """
 
 from __future__ import annotations
@@ -30,8 +30,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     p.add_argument("--mass", type=float, help="vehicle mass with battery [kg]")
     p.add_argument("--base", help="vehicle config (name or path) whose other values are kept")
     p.add_argument("--name", help="config name (default: the --out file name)")
-    p.add_argument("--current-limit", type=float, default=DEFAULT_CURRENT_LIMIT_A,
-                   help=f"continuous motor current limit [A] (default {DEFAULT_CURRENT_LIMIT_A:g})")
+    p.add_argument(
+        "--current-limit",
+        type=float,
+        default=DEFAULT_CURRENT_LIMIT_A,
+        help=f"continuous motor current limit [A] (default {DEFAULT_CURRENT_LIMIT_A:g})",
+    )
     p.add_argument("--arm-length", type=float, help="without --base: centre to rotor axis [m]")
     p.add_argument("--rotor-radius", type=float, help="without --base: propeller radius [m]")
     p.add_argument("--layout", choices=("x", "plus"), default="x", help="without --base: rotor layout (default x)")
@@ -64,19 +68,31 @@ def _from_bench(args: argparse.Namespace) -> int:
         inertia = estimate.inertia_kg_m2
         inertia_lines = [
             "inertia_kg_m2 from a bifilar pendulum (I = m g D^2 T^2 / (16 pi^2 L)): "
-            + ", ".join(f"I{a}{a} = {v:.4g} ± {e:.2g}" for a, v, e in zip("xyz", inertia, estimate.standard_error_kg_m2,
-                                                                            strict=True))
+            + ", ".join(
+                f"I{a}{a} = {v:.4g} ± {e:.2g}"
+                for a, v, e in zip("xyz", inertia, estimate.standard_error_kg_m2, strict=True)
+            )
         ]
     if args.mass is not None and not args.mass > 0:
         raise ValueError(f"--mass must be a positive number of kilograms, got {args.mass}")
     base = load_vehicle(args.base) if args.base else None
     name = args.name or args.out.stem
-    vehicle = build_vehicle(fit, name=name, base=base, mass_kg=args.mass, inertia_kg_m2=inertia,
-                            geometry=Geometry(args.arm_length, args.rotor_radius, args.layout))
+    vehicle = build_vehicle(
+        fit,
+        name=name,
+        base=base,
+        mass_kg=args.mass,
+        inertia_kg_m2=inertia,
+        geometry=Geometry(args.arm_length, args.rotor_radius, args.layout),
+    )
     lines = fit.lines()
-    comments = [f"{name}: written by `gcs vehicle from-bench {args.bench}`", "fit quality:",
-                *(f"  {line}" for line in lines), *inertia_lines,
-                f"fit details: {args.out.with_suffix('.fit.json').name}"]
+    comments = [
+        f"{name}: written by `gcs vehicle from-bench {args.bench}`",
+        "fit quality:",
+        *(f"  {line}" for line in lines),
+        *inertia_lines,
+        f"fit details: {args.out.with_suffix('.fit.json').name}",
+    ]
     write_vehicle(args.out, vehicle, comments)
     sidecar = args.out.with_suffix(".fit.json")
     summary = fit.summary()

@@ -32,8 +32,10 @@ def _twin(args: argparse.Namespace) -> int:
     vehicle = load_vehicle(args.vehicle)
     twin = twin_from_gap_file(vehicle, args.gap, name=args.name)
     active = twin.effects.active()
-    comments = [f"{twin.name}: written by `gcs vehicle twin --vehicle {args.vehicle} --gap {args.gap}`",
-                f"effects from the gap tool: {', '.join(active) or 'none'}"]
+    comments = [
+        f"{twin.name}: written by `gcs vehicle twin --vehicle {args.vehicle} --gap {args.gap}`",
+        f"effects from the gap tool: {', '.join(active) or 'none'}",
+    ]
     for name in active:
         values = getattr(twin.effects, name).model_dump()
         comments.append(f"  {name}: {', '.join(f'{k}={v}' for k, v in values.items())}")
