@@ -122,11 +122,22 @@ class FlockingLaw:
         return 0.5 * (a + b) * shifted / np.sqrt(1.0 + shifted**2) + 0.5 * (a - b)
 
     def phi(self, z: np.ndarray) -> np.ndarray:
-        s = z / self.r
-        rho = bump(s, self.delta, self.k)
+        """phi(z) (see module doc), fused for speed: one cos/sin and one sqrt per element."""
+        z = np.asarray(z, dtype=float)
+        x = np.clip((z / self.r - self.delta) / (1.0 - self.delta), 0.0, 1.0)  # 0 below delta r, 1 beyond r
+        angle = np.pi * x
+        base = 0.5 * (1.0 + np.cos(angle))
+        rho = base if self.k == 1.0 else base**self.k
+        shifted = z - self.d + self.c
+        root = np.sqrt(1.0 + shifted * shifted)
+        a, b = self.a, self.b
+        psi_prime = 0.5 * (a + b) * shifted / root + 0.5 * (a - b)
         if self.form == "action":
-            return rho * self.psi_prime(z)
-        return bump_derivative(s, self.delta, self.k) * self.psi(z) / self.r + rho * self.psi_prime(z)
+            return rho * psi_prime
+        base_power = 1.0 if self.k == 1.0 else np.where(base > 0.0, base, 1.0) ** (self.k - 1.0)
+        rho_prime = -self.k * base_power * 0.5 * np.pi * np.sin(angle) / (1.0 - self.delta)
+        psi = 0.5 * ((a + b) * (root - math.sqrt(1.0 + self.c**2)) + (a - b) * (z - self.d))
+        return rho_prime * psi / self.r + rho * psi_prime
 
 
 def _unit(vectors: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -166,6 +177,14 @@ class OlfatiSaberPlanner(Planner):
         self._goal = np.full((count, 3), np.nan)
         self._status = np.full(count, PlanStatus.IDLE, dtype=np.int64)
         self._messages = [""] * count
+        self._obstacle_trees = []
+        for obstacles, xy, reach in (
+            (world.cylinders, world.cylinders.center_xy_m, world.cylinders.radius_m),
+            (world.boxes, world.boxes.center_m[:, :2], np.linalg.norm(world.boxes.half_size_m[:, :2], axis=1)),
+            (world.spheres, world.spheres.center_m[:, :2], world.spheres.radius_m),
+        ):
+            if obstacles.count:
+                self._obstacle_trees.append((obstacles, cKDTree(xy), float(np.max(reach))))
 
     def neighbour_acceleration(self, position: np.ndarray) -> np.ndarray:
         """acc_potential (N, 3) [m/s^2] from the nearest `max_agents` neighbours within the perception radius."""
@@ -174,8 +193,8 @@ class OlfatiSaberPlanner(Planner):
         k = min(c.max_agents + 1, n)
         if k <= 1:
             return np.zeros_like(position)
-        distance, index = cKDTree(position).query(position, k=k, distance_upper_bound=c.perception_radius_m)
-        valid = np.isfinite(distance) & (index != np.arange(n)[:, None]) & (distance > _TINY_M)
+        distance, index = cKDTree(position).query(position, k=k)
+        valid = (distance < c.perception_radius_m) & (index != np.arange(n)[:, None]) & (distance > _TINY_M)
         valid[:, -1] &= np.sum(valid[:, :-1], axis=1) < c.max_agents  # at most max_agents besides self
         safe_index = np.where(valid, index, 0)
         offset = position[safe_index] - position[:, None, :]  # p_ij, (N, k, 3)
@@ -192,16 +211,20 @@ class OlfatiSaberPlanner(Planner):
         """
         c = self.config
         total = np.zeros_like(position)
-        for obstacles in (self.world.cylinders, self.world.boxes, self.world.spheres):
-            if obstacles.count == 0:
+        agents_xy = cKDTree(position[:, :2])
+        for obstacles, tree, reach in self._obstacle_trees:
+            # Broad phase in x-y (k-d trees), then exact closest points for the candidate pairs only.
+            pairs = tree.sparse_distance_matrix(agents_xy, c.r0_m + reach, output_type="ndarray")
+            if pairs.size == 0:
                 continue
-            near = np.nonzero(obstacles.signed_distance(position) < c.r0_m)
-            if near[0].size == 0:
+            obstacle, agent = pairs["i"].astype(np.int64), pairs["j"].astype(np.int64)
+            beta = obstacles.closest_points(position[agent], obstacle)
+            n, d_o = _unit(beta - position[agent])
+            near = d_o < c.r0_m
+            if not np.any(near):
                 continue
-            agent, obstacle = near
+            agent, beta, n, d_o = agent[near], beta[near], n[near], d_o[near]
             p = position[agent]
-            beta = obstacles.closest_points(p, obstacle)
-            n, d_o = _unit(beta - p)
             gain = c.c_pm_obs * bump(d_o / c.r0_m, c.delta, c.k) * self.law.phi(d_o - c.d_m)
             contribution = gain[:, None] * n
             if c.gamma:

@@ -49,7 +49,7 @@ class PipelineConfig(PlannerConfig):
     safety_margin_m: NonNegativeFloat = 0.25
     """Obstacle inflation beyond the largest agent radius [m]; covers half a cell diagonal and tracking error."""
     min_altitude_m: NonNegativeFloat = 0.3
-    clearance_weight: NonNegativeFloat = 1.0
+    clearance_weight: NonNegativeFloat = 0.0
     """Extra cost per metre of path at zero clearance beyond the inflation [-] (A* clearance cost)."""
     clearance_reference_m: PositiveFloat = 0.6
     """Clearance beyond the inflation [m] from which moves cost only their length."""

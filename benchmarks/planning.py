@@ -1,0 +1,167 @@
+"""Planning benchmarks (issue #3): pipeline success over seeded forests, replan time, flocking step time.
+
+1. Success rate and minimum clearance over `--forests` (50) seeded forests (the shipped
+   `forest` world re-seeded): 10 agents at 2 m/s with `pipeline`, starts west, goals east in
+   reversed order (paths cross). Target: >= 98 % of the runs with every agent at its goal,
+   zero collisions. Dynamics: the full simulator with RPT by default (`--dynamics point_mass`
+   for an ideal tracker, about 5x faster).
+2. Wall time per single-agent replan of `pipeline` for N = 10, 50, 100 agents in a
+   40 x 40 m forest of the same density, over the first planning round and 10 s of flight
+   (point mass, so the replans include the in-flight ones). Target: p95 <= 20 ms.
+3. One `olfati_saber` update for 1000 agents in the 40 x 40 m forest. Target: <= 5 ms.
+
+Run: `.venv/bin/python benchmarks/planning.py [--forests 50] [--dynamics quadrotor]`.
+Prints progress and a summary; exits 1 when a target is missed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+import numpy as np
+
+from gcs.config_files import load_yaml_model, resolve_config
+from gcs.planning import PlanningInput, make_planner
+from gcs.planning.scenario import run_scenario
+from gcs.planning.scenario_file import Placement, ScenarioFile
+from gcs.planning.scenario_report import compute_metrics
+from gcs.virtual_world.generators import generate_forest
+from gcs.virtual_world.geofence import AxisAlignedBox
+from gcs.virtual_world.world import World
+from gcs.virtual_world.world_file import WorldFile, build_world
+
+FOREST_AGENTS = 10
+FOREST_SPEED_M_S = 2.0
+SUCCESS_TARGET = 0.98
+REPLAN_P95_TARGET_MS = 20.0
+FLOCK_AGENTS = 1000
+FLOCK_TARGET_MS = 5.0
+BIG_FOREST_SIDE_M = 40.0
+PILLAR_DENSITY_PER_M2 = 32 / 400.0
+"""Pillars per square metre of the shipped forest (32 in 20 x 20 m)."""
+
+
+def reseeded_forest(seed: int) -> World:
+    """The shipped `forest` world with its generator re-seeded."""
+    path = resolve_config("worlds", "forest")
+    spec = load_yaml_model(WorldFile, path)
+    generators = [g.model_copy(update={"seed": seed}) for g in spec.generators]
+    return build_world(spec.model_copy(update={"generators": generators}), f"{path} (seed {seed})")
+
+
+def forest_success(forests: int, dynamics: str) -> bool:
+    spec = ScenarioFile(
+        name="bench_forest",
+        world="forest",
+        count=FOREST_AGENTS,
+        starts=Placement(line_m=((-9.0, -7.0, 1.5), (-9.0, 7.0, 1.5))),
+        goals=Placement(line_m=((9.0, 7.0, 1.5), (9.0, -7.0, 1.5))),
+        planner="pipeline",
+        planner_config={"max_speed_m_s": FOREST_SPEED_M_S, "max_acceleration_m_s2": 3.0},
+        dynamics=dynamics,  # type: ignore[arg-type]
+        duration_s=60.0,
+    )
+    successes, clearances, collisions, replans = 0, [], 0, []
+    began = time.perf_counter()
+    for seed in range(forests):
+        metrics = compute_metrics(run := run_scenario(spec, world=reseeded_forest(1000 + seed)))
+        ok = metrics["all_reached"] and metrics["total_collisions"] == 0
+        successes += ok
+        collisions += metrics["total_collisions"]
+        clearances.append(metrics["min_obstacle_clearance_m"])
+        replans.extend(run.replan_s.tolist())
+        reached = sum(a["reached_goal"] for a in metrics["per_agent"])
+        print(f"  forest seed {1000 + seed:4d}: {'ok ' if ok else 'FAIL'} reached {reached}/{FOREST_AGENTS} "
+              f"collisions {metrics['total_collisions']} clearance {metrics['min_obstacle_clearance_m']:.2f} m "
+              f"min gap {metrics['min_inter_agent_distance_m']:.2f} m  ({time.perf_counter() - began:.0f} s)",
+              flush=True)  # fmt: skip
+    rate = successes / forests
+    replan_ms = 1000.0 * np.array(replans)
+    print(f"forests: success {successes}/{forests} = {100 * rate:.1f} % (target >= {100 * SUCCESS_TARGET:.0f} %), "
+          f"collisions {collisions}, min clearance {min(clearances):.3f} m, "
+          f"replan p50/p95/max {np.percentile(replan_ms, 50):.1f}/{np.percentile(replan_ms, 95):.1f}/"
+          f"{replan_ms.max():.1f} ms")  # fmt: skip
+    return rate >= SUCCESS_TARGET and collisions == 0
+
+
+def big_forest(seed: int = 5) -> World:
+    side = BIG_FOREST_SIDE_M
+    bounds = AxisAlignedBox(np.array([-side / 2, -side / 2, 0.0]), np.array([side / 2, side / 2, 4.0]))
+    pillars = generate_forest(
+        np.random.default_rng(seed),
+        area_min_xy_m=(-side / 2 + 3.0, -side / 2),
+        area_max_xy_m=(side / 2 - 3.0, side / 2),
+        count=round(PILLAR_DENSITY_PER_M2 * (side - 6.0) * side),
+        radius_range_m=(0.15, 0.3),
+        height_range_m=(4.0, 4.0),
+        min_gap_m=1.2,
+    )
+    return World(bounds=bounds, cylinders=pillars, name="bench_big_forest")
+
+
+def replan_times(world: World, count: int) -> bool:
+    rows = int(np.ceil(count / 2))
+    y = np.linspace(-BIG_FOREST_SIDE_M / 2 + 1.5, BIG_FOREST_SIDE_M / 2 - 1.5, rows)
+    starts = np.array([[x, yy, 1.5] for x in (-19.0, -17.5) for yy in y])[:count]
+    goals = np.array([[x, yy, 1.5] for x in (19.0, 17.5) for yy in y[::-1]])[:count]
+    spec = ScenarioFile(
+        name=f"bench_replan_{count}",
+        world="forest",
+        count=count,
+        starts=Placement(points_m=[tuple(p) for p in starts]),  # type: ignore[misc]
+        goals=Placement(points_m=[tuple(p) for p in goals]),  # type: ignore[misc]
+        planner="pipeline",
+        planner_config={"max_speed_m_s": FOREST_SPEED_M_S},
+        dynamics="point_mass",
+        duration_s=10.0,
+        stop_when_all_reached=False,
+    )
+    run = run_scenario(spec, world=world)
+    ms = 1000.0 * run.replan_s
+    p95 = float(np.percentile(ms, 95))
+    print(f"replan N = {count:3d}: {ms.size} agent-replans, p50 {np.percentile(ms, 50):.1f} ms, p95 {p95:.1f} ms, "
+          f"max {ms.max():.1f} ms (target p95 <= {REPLAN_P95_TARGET_MS:.0f} ms)", flush=True)  # fmt: skip
+    return p95 <= REPLAN_P95_TARGET_MS
+
+
+def flock_step(world: World) -> bool:
+    rng = np.random.default_rng(0)
+    n = FLOCK_AGENTS
+    planner = make_planner("olfati_saber", world, count=n)
+    position = np.column_stack([rng.uniform(-19, 19, n), rng.uniform(-19, 19, n), rng.uniform(1.0, 3.0, n)])
+    goal = np.tile([19.0, 0.0, 2.0], (n, 1))
+    times = []
+    for k in range(30):
+        inputs = PlanningInput(0.1 * k, position, rng.normal(0, 0.5, (n, 3)), np.zeros(n), goal, np.ones(n, bool),
+                               np.full(n, 0.1))  # fmt: skip
+        began = time.perf_counter()
+        planner.update(inputs)
+        times.append(time.perf_counter() - began)
+    ms = 1000.0 * np.array(times[3:])
+    print(f"olfati_saber step, {n} agents, {world.obstacle_count} pillars: median {np.median(ms):.2f} ms, "
+          f"p95 {np.percentile(ms, 95):.2f} ms (target <= {FLOCK_TARGET_MS:.0f} ms)")  # fmt: skip
+    return float(np.median(ms)) <= FLOCK_TARGET_MS
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--forests", type=int, default=50)
+    parser.add_argument("--dynamics", choices=("quadrotor", "point_mass"), default="quadrotor")
+    parser.add_argument("--skip-forests", action="store_true")
+    args = parser.parse_args()
+    ok = True
+    world = big_forest()
+    ok &= flock_step(world)
+    for count in (10, 50, 100):
+        ok &= replan_times(world, count)
+    if not args.skip_forests:
+        print(f"{args.forests} seeded forests, {FOREST_AGENTS} agents at {FOREST_SPEED_M_S} m/s, {args.dynamics}:")
+        ok &= forest_success(args.forests, args.dynamics)
+    print("all targets met" if ok else "some targets missed")
+    return 0 if ok else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
