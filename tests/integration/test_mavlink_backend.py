@@ -41,7 +41,10 @@ def test_backend_arms_flies_and_stops_motors():
         assert np.all(np.abs(telemetry.state.position[:, 2] - 1.0) < 0.15), telemetry.state.position
         assert not telemetry.on_ground.any()
         backend.motors_off(np.array([True, False]), at_s=time.monotonic())
-        time.sleep(0.3)
+        # The armed flag arrives with the next HEARTBEAT (1 Hz, as PX4 sends it): wait up to two periods.
+        deadline = time.monotonic() + 2.0
+        while time.monotonic() < deadline and not backend.telemetry().motors_off[0]:
+            time.sleep(0.02)
         telemetry = backend.telemetry()
         assert telemetry.motors_off[0] and not telemetry.motors_off[1]
         assert any(r.accepted and r.command == 400 for r in backend.command_results)
