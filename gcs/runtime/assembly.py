@@ -92,7 +92,8 @@ def planner_factory(
         if in_process:
             return InlinePlannerRunner(make_planner_by_name(name, settings.world, config, count, settings.seed, world))
         maker = functools.partial(make_planner_by_name, name, settings.world, config, count, settings.seed)
-        return ProcessPlannerRunner(maker, control_dt_s=1.0 / settings.rates.control_hz)
+        # References tabulated at half the control rate (interpolated in between), 3 s ahead.
+        return ProcessPlannerRunner(maker, control_dt_s=2.0 / settings.rates.control_hz, horizon_s=3.0)
 
     return make
 

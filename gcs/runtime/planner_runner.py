@@ -13,7 +13,10 @@ from __future__ import annotations
 import contextlib
 import multiprocessing
 import multiprocessing.connection
+import os
+import queue
 import signal
+import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -25,6 +28,8 @@ from gcs.planning.base import Planner, PlanningInput, PlanUpdate
 from gcs.types import TrajectorySample
 
 PlannerMaker = Callable[[], Planner]
+PLANNER_NICENESS = 10
+"""Added niceness of the planner process (lower CPU priority than the server's loops)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -114,6 +119,9 @@ class InlinePlannerRunner:
 def _worker(connection: multiprocessing.connection.Connection, make: PlannerMaker, horizon: tuple[float, int]) -> None:
     # Ctrl-C reaches the whole process group; the server shuts this process down itself.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    # Planning yields the CPU to the server's physics and control loops when they compete for it.
+    with contextlib.suppress(OSError):
+        os.nice(PLANNER_NICENESS)
     planner = make()
     dt_s, steps = horizon
     connection.send(("ready", None))
@@ -165,6 +173,19 @@ class ProcessPlannerRunner:
         self._dead = False
         self.table: PlanTable | None = None
         self.last_update_s = 0.0
+        # A result (a table of references, up to megabytes for many agents) arrives in pipe-sized
+        # chunks as the child writes it; a reader thread takes it so the loop never waits on recv().
+        self._inbox: queue.SimpleQueue[tuple[str, Any]] = queue.SimpleQueue()
+        self._reader = threading.Thread(target=self._read, name="gcs-planner-reader", daemon=True)
+        self._reader.start()
+
+    def _read(self) -> None:
+        while True:
+            try:
+                self._inbox.put(self._connection.recv())
+            except (EOFError, OSError):
+                self._inbox.put(("exited", None))
+                return
 
     @property
     def busy(self) -> bool:
@@ -182,17 +203,17 @@ class ProcessPlannerRunner:
     def poll(self) -> PlanUpdate | BaseException | None:
         if not self._busy:
             return None
-        try:
-            if not self._dead and not self._connection.poll(0):
+        message: tuple[str, Any] = ("exited", None)
+        if not self._dead:
+            try:
+                message = self._inbox.get_nowait()
+            except queue.Empty:
                 return None
-            if self._dead:
-                raise EOFError
-            kind, payload = self._connection.recv()
-        except (EOFError, OSError):
-            self._dead = True
-            self._busy = False
-            return RuntimeError("the planner process has exited; agents on a mission hold their last references")
         self._busy = False
+        kind, payload = message
+        if kind == "exited":
+            self._dead = True
+            return RuntimeError("the planner process has exited; agents on a mission hold their last references")
         if kind == "error":
             return RuntimeError(str(payload))
         update, table, elapsed = payload

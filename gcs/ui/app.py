@@ -14,6 +14,8 @@ PANEL_EVERY_TICKS = 6
 """The status panel and plot are refreshed every this many UI ticks (5 Hz at 30 Hz)."""
 PLANS_EVERY_TICKS = 15
 """Planned paths are redrawn every this many UI ticks (2 Hz at 30 Hz)."""
+LABELS_EVERY_TICKS = 3
+"""Agent labels (one message each) follow every this many UI ticks (10 Hz at 30 Hz)."""
 
 
 def ray_plane_intersection(
@@ -49,8 +51,8 @@ class OperatorUi:
         center = 0.5 * (bounds.min_m + bounds.max_m)
         # From behind the start side (west), looking along the flight direction.
         start = station.world.start_region.center_m if station.world.start_region is not None else center
-        self.server.initial_camera.position = (float(start[0]) - 6.0, float(start[1]) - 9.0, 7.0)
-        self.server.initial_camera.look_at = (float(center[0]) - 2.0, float(center[1]), 0.5)
+        self.server.initial_camera.position = (float(start[0]) - 3.0, float(start[1]) - 9.0, 7.0)
+        self.server.initial_camera.look_at = (float(center[0]) - 3.0, float(center[1]), 0.0)
         self.scene = SceneView(self.server.scene, station.world, station.registry)
         self.panel = ControlPanel(
             self.server.gui,
@@ -81,7 +83,7 @@ class OperatorUi:
         station = self.ctx.station
         snap = take_snapshot(station)
         with self.server.atomic():
-            self.scene.update(snap)
+            self.scene.update(snap, labels=self._tick % LABELS_EVERY_TICKS == 0)
             if self._tick % PANEL_EVERY_TICKS == 0:
                 self.panel.update(snap)
             if self._tick % PLANS_EVERY_TICKS == 0:

@@ -23,9 +23,9 @@ SAFE_RGB = (150, 150, 150)
 COLLIDING_RGB = (255, 30, 30)
 GOAL_RGB = (60, 220, 90)
 PLAN_RGB = (255, 220, 0)
-AGENT_SCALE_M = 0.25
+AGENT_SCALE_M = 0.3
 """Drawn size of an agent [m] (larger than a 12 cm drone so it is visible from afar)."""
-LABEL_MOVE_THRESHOLD_M = 0.02
+LABEL_MOVE_THRESHOLD_M = 0.05
 """A label is re-sent only after its agent moved this far [m]."""
 _HIDDEN = 1e-4
 
@@ -123,8 +123,12 @@ class SceneView:
                 lines = [[[*a, z], [*b, z]] for a, b in zip(square, np.roll(square, -1, axis=0), strict=True)]
                 self.scene.add_line_segments(f"/world/{name}_region", np.array(lines), rgb, thickness=0.05)
 
-    def update(self, snap: StationSnapshot) -> None:
-        """Push positions, attitudes, goals, safety colours and changed labels."""
+    def update(self, snap: StationSnapshot, labels: bool = True) -> None:
+        """Push positions, attitudes, goals, safety colours and (when `labels`) changed labels.
+
+        Labels are one message each (they cannot be batched), so the caller refreshes them
+        at a lower rate than the batched meshes.
+        """
         position, quaternion = snap.position_m, snap.quaternion
         for rows, handle in self._agents.values():
             handle.batched_positions = position[rows]
@@ -138,6 +142,8 @@ class SceneView:
         has_goal = ~np.isnan(snap.goal_m[:, 0])
         self._goals.batched_positions = np.where(has_goal[:, None], snap.goal_m, position)
         self._goals.batched_scales = np.where(has_goal, 0.12, _HIDDEN)
+        if not labels:
+            return
         moved = np.linalg.norm(position - self._label_positions, axis=1) > LABEL_MOVE_THRESHOLD_M
         for index in range(snap.states.shape[0]):
             agent = self.registry.agents[index]
