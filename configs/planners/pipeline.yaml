@@ -18,5 +18,6 @@ inter_agent_margin_m: 0.3      # added to r_i + r_j in trajectory conflict check
 conflict_horizon_s: 4.0        # how far ahead trajectories are compared [s]
 conflict_dt_s: 0.1             # sampling step of the comparison [s]
 retime_factors: [1.5, 2.2]     # slower re-timings tried before a detour [-]
+yield_window_s: 1.0            # also avoid higher-id agents this far ahead [s] (they cannot dodge at once)
 detour: true                   # replan around the conflicting agent's predicted positions
 retry_interval_s: 1.0          # NO_PATH / stopped agents retry this often [s]

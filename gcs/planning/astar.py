@@ -76,6 +76,7 @@ class SearchGrid:
     _strides: tuple[int, int] = field(init=False, repr=False)
     _offsets: list[int] = field(init=False, repr=False)
     _lengths: list[float] = field(init=False, repr=False)
+    _coordinates: tuple[list[int], ...] = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         padded = np.pad(self.free, 1, constant_values=False)
@@ -88,6 +89,8 @@ class SearchGrid:
                 raise ValueError("cost_factor must be >= 1 everywhere (else the heuristic is not admissible)")
             cost[1:-1, 1:-1, 1:-1] = self.cost_factor
         self._cost = cost.ravel().tolist()
+        grids = np.meshgrid(*(np.arange(s) for s in padded.shape), indexing="ij")
+        self._coordinates = tuple(g.ravel().tolist() for g in grids)
         self._offsets = [int(o[0] * self._strides[0] + o[1] * self._strides[1] + o[2]) for o in NEIGHBOUR_OFFSETS]
         self._lengths = [float(np.linalg.norm(o)) * self.resolution_m for o in NEIGHBOUR_OFFSETS]
 
@@ -135,8 +138,8 @@ class SearchGrid:
         res = self.resolution_m
         # Goal coordinates in the padded grid; the heuristic is inlined below for speed.
         gi, gj, gk = goal[0] + 1, goal[1] + 1, goal[2] + 1
-        sxy, sz = self._strides
         cost, mask, moves_of = self._cost, self._mask, self._moves_of
+        ci, cj, ck = self._coordinates
         c3, c2 = (_SQRT3 - _SQRT2) * res, (_SQRT2 - 1.0) * res
         h0 = octile_distance(start, goal) * res
         size = len(cost)
@@ -146,6 +149,7 @@ class SearchGrid:
         for cell in blocked:
             if 0 <= cell < size:
                 closed[cell] = 1
+        closed[s] = 0  # the start is never blocked
         best[s] = 0.0
         heap = [(h0, h0, s)]
         push, pop = heapq.heappush, heapq.heappop
@@ -170,8 +174,7 @@ class SearchGrid:
                 if tentative < best[nxt]:
                     best[nxt] = tentative
                     parent[nxt] = node
-                    i, rest = divmod(nxt, sxy)
-                    j, k = divmod(rest, sz)
+                    i, j, k = ci[nxt], cj[nxt], ck[nxt]
                     a = i - gi if i > gi else gi - i
                     b = j - gj if j > gj else gj - j
                     c = k - gk if k > gk else gk - k

@@ -67,6 +67,8 @@ class PipelineConfig(PlannerConfig):
     conflict_horizon_s: PositiveFloat = 4.0
     conflict_dt_s: PositiveFloat = 0.1
     retime_factors: tuple[PositiveFloat, ...] = (1.5, 2.2)
+    yield_window_s: NonNegativeFloat = 1.0
+    """Within this time ahead [s] an agent also avoids higher-id agents (they cannot dodge at once)."""
     detour: bool = True
     retry_interval_s: PositiveFloat = 1.0
     """How often agents in NO_PATH or stopped retry [s]."""
@@ -98,6 +100,7 @@ class PipelinePlanner(Planner):
         self._messages = [""] * count
         self._goal = np.full((count, 3), np.nan)
         self._retry_at_s = np.full(count, np.inf)
+        self._speedup_at_s = np.full(count, np.inf)
         self._time_s = 0.0
         self.replan_durations_s: list[float] = []
         """Wall-clock time of every single-agent replan [s] (for benchmarks)."""
@@ -149,10 +152,11 @@ class PipelinePlanner(Planner):
         gap = np.linalg.norm(positions[:, :, None, :] - positions[:, None, :, :], axis=-1)
         limit = inputs.radius[:, None] + inputs.radius[None, :] + self.config.inter_agent_margin_m
         already_close = gap[0] < limit
-        too_close = np.any(gap[1:] < limit, axis=0) & ~already_close
         index = np.arange(self.count)
         yields = (index[None, :] < index[:, None]) | stationary[None, :]
-        return too_close & yields & (index[:, None] != index[None, :])
+        soon = (times - inputs.time_s < self.config.yield_window_s)[:, None, None]
+        close = (gap < limit) & (yields[None] | soon)
+        return np.any(close[1:], axis=0) & ~already_close & (index[:, None] != index[None, :])
 
     def _candidate_conflicts(
         self, agent: int, polynomial: Polynomial, inputs: PlanningInput, stationary: np.ndarray
@@ -166,7 +170,8 @@ class PipelinePlanner(Planner):
         limit = inputs.radius[agent] + inputs.radius + self.config.inter_agent_margin_m
         index = np.arange(self.count)
         relevant = ((index < agent) | stationary) & (index != agent)
-        close = (gap < limit) & relevant & ~(gap[0] < limit)
+        soon = (times - inputs.time_s < self.config.yield_window_s)[:, None] & (index != agent)
+        close = (gap < limit) & (relevant | soon) & ~(gap[0] < limit)
         hit = np.flatnonzero(np.any(close, axis=0))
         first = times[np.argmax(close[:, hit], axis=0)] if hit.size else np.zeros(0)
         return hit, first
@@ -180,7 +185,9 @@ class PipelinePlanner(Planner):
         keep_out = radius + inputs.radius[others] + self.config.inter_agent_margin_m if others.size else np.zeros(0)
         blocked: set[int] = set()
         for j, r in zip(others, keep_out, strict=True):
-            blocked |= search.blocked_cells(inputs.position[j][None], float(r))
+            # An agent already inside the keep-out of a holding one is let out (not walled in).
+            if np.linalg.norm(inputs.position[j] - p) > r + search.grid.resolution_m:
+                blocked |= search.blocked_cells(inputs.position[j][None], float(r))
         goal = self._goal[agent]
         factors = (self.config.time_factor, *(self.config.time_factor * f for f in self.config.retime_factors))
         outcome = search.plan(p, v, a, inputs.time_s, goal, self._limits(radius, factors[0]), blocked)
@@ -189,12 +196,13 @@ class PipelinePlanner(Planner):
             return
         candidate = outcome.polynomial
         hit, when = self._candidate_conflicts(agent, candidate, inputs, stationary)
+        slowed = False
         for factor in factors[1:]:
             if hit.size == 0 or outcome.corridor is None:
                 break
             retimed = fit_in_corridor(outcome.corridor, v, a, inputs.time_s, self._limits(radius, factor), self.world)
             if retimed is not None:
-                candidate = retimed
+                candidate, slowed = retimed, True
                 hit, when = self._candidate_conflicts(agent, candidate, inputs, stationary)
         if hit.size and self.config.detour:
             detour_blocked = set(blocked)
@@ -207,7 +215,7 @@ class PipelinePlanner(Planner):
             if detour.polynomial is not None:
                 d_hit, _ = self._candidate_conflicts(agent, detour.polynomial, inputs, stationary)
                 if d_hit.size == 0:
-                    candidate, hit = detour.polynomial, d_hit
+                    candidate, hit, slowed = detour.polynomial, d_hit, False
         if hit.size:
             names = ", ".join(str(int(j)) for j in hit)
             self._stop(agent, inputs, start, PlanStatus.TRACKING, f"waiting for agent(s) {names}")
@@ -216,6 +224,8 @@ class PipelinePlanner(Planner):
         self._status[agent] = PlanStatus.TRACKING
         self._messages[agent] = ""
         self._retry_at_s[agent] = np.inf
+        # A slowed (re-timed) plan is retried at full speed once the conflict may have passed.
+        self._speedup_at_s[agent] = inputs.time_s + self.config.retry_interval_s if slowed else np.inf
 
     def _stop(self, agent: int, inputs: PlanningInput, start: list[np.ndarray], status: int, message: str) -> None:
         """Hold: brake to rest from the current reference state and retry later."""
@@ -228,6 +238,7 @@ class PipelinePlanner(Planner):
         self._status[agent] = status
         self._messages[agent] = message or _STOPPED
         self._retry_at_s[agent] = inputs.time_s + self.config.retry_interval_s
+        self._speedup_at_s[agent] = np.inf
 
     def _hold(self, agent: int, position: np.ndarray, time_s: float, status: int, message: str) -> None:
         assert self._bank is not None
@@ -283,12 +294,15 @@ class PipelinePlanner(Planner):
             if np.isfinite(self._retry_at_s[i]):
                 need[i] = t >= self._retry_at_s[i]
             elif status == PlanStatus.TRACKING:
-                need[i] = bool(stray[i])
+                need[i] = bool(stray[i]) or t >= self._speedup_at_s[i]
                 close = np.linalg.norm(inputs.position[i] - goal) <= self.config.goal_tolerance_m
                 if not need[i] and t >= end_time[i] and close:
                     self._status[i] = PlanStatus.REACHED
-        stationary = ~controlled | np.isin(
-            self._status, [PlanStatus.IDLE, PlanStatus.REACHED, PlanStatus.NO_PATH, PlanStatus.REJECTED]
+        # Stopped agents (braking, waiting to retry) hold too: everyone avoids them.
+        stationary = (
+            ~controlled
+            | np.isin(self._status, [PlanStatus.IDLE, PlanStatus.REACHED, PlanStatus.NO_PATH, PlanStatus.REJECTED])
+            | np.isfinite(self._retry_at_s)
         )
         moving = controlled & (self._status == PlanStatus.TRACKING) & ~np.isfinite(self._retry_at_s)
         need |= moving & np.any(self._conflicts(inputs, stationary, reference.position), axis=1)
@@ -297,7 +311,7 @@ class PipelinePlanner(Planner):
             self._plan_agent(agent, inputs, self._start(agent, reference, inputs, bool(stray[agent])), stationary)
             self.replan_durations_s.append(time.perf_counter() - began)
             replanned[agent] = True
-            stationary[agent] = self._status[agent] != PlanStatus.TRACKING
+            stationary[agent] = self._status[agent] != PlanStatus.TRACKING or np.isfinite(self._retry_at_s[agent])
         return PlanUpdate(status=self._status.copy(), messages=tuple(self._messages), replanned=replanned)
 
     @staticmethod
