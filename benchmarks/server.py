@@ -159,7 +159,7 @@ def run(args: argparse.Namespace, server_pid: int, rest_url: str) -> None:
               f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs)")
         print(f"  target <= 1 % overruns per loop: {'met' if worst <= 0.01 else 'NOT met'} (worst {100 * worst:.2f} %)")
 
-        latencies, round_trips = [], []
+        latencies, round_trips, to_handler = [], [], []
         for trial in range(args.trials):
             wait(http, lambda s: all(a["on_ground"] for a in s), 10.0)
             http.post("/api/swarm/disarm")
@@ -175,10 +175,16 @@ def run(args: argparse.Namespace, server_pid: int, rest_url: str) -> None:
                 raise RuntimeError(f"trial {trial}: not every agent stopped")
             latencies.append(max(a["motors_off_at_s"] for a in state) - sent)
             round_trips.append(returned - sent)
+            to_handler.append(response.json()["received_at_s"] - sent)
         latency_ms = np.array(latencies) * 1e3
         print(f"\ne-stop latency over {args.trials} trials (REST request sent -> every agent's motors commanded off):")
         print(f"  p50 {np.percentile(latency_ms, 50):.2f} ms  p99 {np.percentile(latency_ms, 99):.2f} ms  "
               f"max {latency_ms.max():.2f} ms  (HTTP round trip p50 {np.percentile(round_trips, 50) * 1e3:.2f} ms)")
+        handler_ms = np.array(to_handler) * 1e3
+        inside_ms = latency_ms - handler_ms
+        print(f"  of which request sent -> REST handler started: p50 {np.percentile(handler_ms, 50):.2f} ms, "
+              f"p99 {np.percentile(handler_ms, 99):.2f} ms; handler -> motors off: p50 "
+              f"{np.percentile(inside_ms, 50):.3f} ms, p99 {np.percentile(inside_ms, 99):.3f} ms")
         print(f"  target p99 <= 20 ms: {'met' if np.percentile(latency_ms, 99) <= 20.0 else 'NOT met'}")
 
 

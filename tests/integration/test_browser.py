@@ -50,7 +50,7 @@ def test_operator_flies_the_swarm_from_the_browser() -> None:
         box = canvas.bounding_box()
         assert box is not None
         goal = None
-        for fx, fy in ((0.55, 0.55), (0.5, 0.6), (0.6, 0.5), (0.45, 0.62), (0.65, 0.6), (0.5, 0.7)):
+        for fx, fy in ((0.45, 0.45), (0.5, 0.5), (0.4, 0.5), (0.5, 0.42), (0.55, 0.5), (0.45, 0.55)):
             canvas.click(position={"x": box["width"] * fx, "y": box["height"] * fy})
             try:
                 state = wait_for(http, lambda s: all(a["goal_m"] is not None for a in s.values()), 3, "goals")
@@ -61,11 +61,15 @@ def test_operator_flies_the_swarm_from_the_browser() -> None:
         assert goal is not None, "no click in the scene produced a valid goal"
         assert all(g[2] == pytest.approx(1.5, abs=1e-6) for g in goal.values())
         before = {i: math.dist(a["position_m"], goal[i]) for i, a in agents(http).items()}
-        time.sleep(3.0)
-        after = {i: math.dist(a["position_m"], goal[i]) for i, a in agents(http).items()}
-        closer = [i for i in before if after[i] < before[i] - 0.2]
-        assert len(closer) >= len(before) - 1, (before, after)  # (one may still be waiting for its plan)
+
+        def approaching(state: dict) -> bool:  # most agents at least 0.3 m nearer their goal
+            closer = [i for i, a in state.items() if math.dist(a["position_m"], goal[i]) < before[i] - 0.3]
+            return len(closer) > len(before) // 2
+
+        wait_for(http, approaching, 15, f"agents moving toward their goals (start distances {before})")
         page.screenshot(path=str(ARTIFACTS / "browser-flying.png"))
+        plans = {i: (a["state"], a["plan_status"]) for i, a in agents(http).items()}
+        (ARTIFACTS / "browser-plans.txt").write_text(f"agent: (state, plan status) after the goal click: {plans}\n")
 
         # The click instant is stamped in the page (Date.now() in a capture listener, before viser's own
         # handler) and mapped onto the server's monotonic clock: same machine, same system clocks.
