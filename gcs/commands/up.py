@@ -14,7 +14,8 @@ from gcs.runtime.settings import DEFAULT_SERVER_CONFIG, load_server_settings
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
-        "--config", default=DEFAULT_SERVER_CONFIG,
+        "--config",
+        default=DEFAULT_SERVER_CONFIG,
         help="server config: a name in configs/server/ or a YAML path (default: %(default)s, the forest demo)",
     )
     parser.add_argument("--world", help="world config name or path (configs/worlds/)")
@@ -43,8 +44,8 @@ def overrides_from(args: argparse.Namespace) -> dict[str, Any]:
     if args.physical is not None or args.virtual is not None or args.vehicle is not None:
         base = load_server_settings(args.config)
         vehicle = args.vehicle or base.swarm[0].vehicle
-        physical = args.physical if args.physical is not None else sum(
-            g.count for g in base.swarm if g.kind == "physical"
+        physical = (
+            args.physical if args.physical is not None else sum(g.count for g in base.swarm if g.kind == "physical")
         )
         virtual = args.virtual if args.virtual is not None else sum(g.count for g in base.swarm if g.kind == "virtual")
         groups = [{"count": physical, "kind": "physical", "vehicle": vehicle}] if physical else []
