@@ -25,6 +25,7 @@ import uvicorn
 from fastapi import FastAPI
 
 from gcs.api import rest
+from gcs.recording.tap import start_recording
 from gcs.runtime.assembly import build
 from gcs.runtime.commands import CommandDispatcher
 from gcs.runtime.context import ServerContext
@@ -61,6 +62,10 @@ def create_app(
         dispatcher = CommandDispatcher(station, clock)
         dispatcher.bind(asyncio.get_running_loop())
         ctx = ServerContext(assembly, dispatcher, settings.token or secrets.token_hex(16), clock)
+        tap = start_recording(settings, station, dispatcher) if settings.recording.enabled else None
+        if tap is not None:
+            ctx.recording_health = tap.health
+            ctx.urls["recording"] = str(tap.path)
         if rest_url is not None:
             ctx.urls.update(rest=f"{rest_url}/api", docs=f"{rest_url}/docs")
         ui = None
@@ -90,6 +95,8 @@ def create_app(
             if ui is not None:
                 ui.stop()
             station.fleet.close()
+            if tap is not None:
+                tap.close()
             app.state.context = None
 
     app = FastAPI(

@@ -20,3 +20,9 @@ seed: 0
 start_spacing_m: 1.0     # start grid in the world's start region [m]
 formation_spacing_m: 1.0 # goal grid when several agents share one goal [m]
 ui: true
+recording:
+  enabled: true          # one MCAP file per session (gcs up --no-record turns it off)
+  folder: sessions       # sessions/<UTC timestamp>.mcap, relative to the working directory
+  path: null             # an explicit file instead
+  state_rate_hz: 100     # agent states [Hz], the physics rate decimated
+  flush_interval_s: 1.0  # longest time between flushes [s]: what a crash can lose

@@ -30,6 +30,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--token", help="bearer token for control actions (default: generated and printed)")
     parser.add_argument("--no-ui", action="store_true", help="REST API only, no viser view")
     parser.add_argument("--seed", type=int, help="seed of the simulator and planners")
+    parser.add_argument("--no-record", action="store_true", help="do not record the session (default: record)")
+    parser.add_argument("--record", metavar="PATH", help="record into this .mcap file instead of sessions/<UTC>.mcap")
+    parser.add_argument("--sessions", metavar="DIR", help="folder of the session recordings (default: sessions)")
 
 
 def overrides_from(args: argparse.Namespace) -> dict[str, Any]:
@@ -41,6 +44,15 @@ def overrides_from(args: argparse.Namespace) -> dict[str, Any]:
             overrides[name] = value
     if args.no_ui:
         overrides["ui"] = False
+    recording = {
+        key: value
+        for key, value in (("enabled", False if args.no_record else None), ("path", args.record),
+                           ("folder", args.sessions))
+        if value is not None
+    }
+    if recording:
+        base = load_server_settings(args.config).recording.model_dump()
+        overrides["recording"] = {**base, **recording}
     if args.physical is not None or args.virtual is not None or args.vehicle is not None:
         base = load_server_settings(args.config)
         vehicle = args.vehicle or base.swarm[0].vehicle
@@ -69,6 +81,7 @@ def announce(ctx: ServerContext) -> None:
         print(f"  3D view (browser): {ctx.urls['ui']}", flush=True)
     print(f"  REST API:          {ctx.urls.get('rest', '?')}   (OpenAPI docs: {ctx.urls.get('docs', '?')})", flush=True)
     print(f"  control token:     {ctx.token}", flush=True)
+    print(f"  recording:         {ctx.urls.get('recording', 'off (--no-record)')}", flush=True)
     rest = ctx.urls.get("rest", "")
     print(f"  example: curl -X POST -H 'Authorization: Bearer {ctx.token}' {rest}/swarm/arm", flush=True)
     print("  Ctrl-C stops the server (every agent's motors are commanded off first).", flush=True)

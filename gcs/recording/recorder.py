@@ -70,6 +70,11 @@ class SessionRecorder:
         self.message_count = 0
         self.closed = False
 
+    @property
+    def flush_interval_s(self) -> float:
+        """Longest time between two flushes [s]."""
+        return self._flush_interval_s
+
     def _write(self, topic: str, t_s: float, payload: dict[str, Any]) -> None:
         if self.closed:
             raise RuntimeError(f"{self.path}: recording is closed")

@@ -88,6 +88,14 @@ class CommandExecutor(Protocol):
     def select_controller(self, name: str) -> str: ...
 
 
+class CommandListener(Protocol):
+    """Told of every command and selection after it ran (the session recorder)."""
+
+    def command_done(self, command: OperatorCommand, result: CommandResult) -> None: ...
+
+    def selection_done(self, kind: str, name: str, error: str | None) -> None: ...
+
+
 class CommandDispatcher:
     """Runs commands on the server loop, in the order they arrive.
 
@@ -102,6 +110,7 @@ class CommandDispatcher:
         self.loop: asyncio.AbstractEventLoop | None = None
         self.history: list[CommandResult] = []
         self._history_limit = 200
+        self.listeners: list[CommandListener] = []
 
     def bind(self, loop: asyncio.AbstractEventLoop) -> None:
         """Remember the server loop (call from it at start-up)."""
@@ -112,13 +121,26 @@ class CommandDispatcher:
         result = self.executor.execute(command)
         self.history.append(result)
         del self.history[: -self._history_limit]
+        for listener in self.listeners:
+            listener.command_done(command, result)
         return result
 
     async def select_planner(self, name: str) -> str:
-        return self.executor.select_planner(name)
+        return self._select("planner", self.executor.select_planner, name)
 
     async def select_controller(self, name: str) -> str:
-        return self.executor.select_controller(name)
+        return self._select("controller", self.executor.select_controller, name)
+
+    def _select(self, kind: str, select: Callable[[str], str], name: str) -> str:
+        try:
+            chosen = select(name)
+        except ValueError as error:
+            for listener in self.listeners:
+                listener.selection_done(kind, name, str(error))
+            raise
+        for listener in self.listeners:
+            listener.selection_done(kind, chosen, None)
+        return chosen
 
     def submit_threadsafe(self, command: OperatorCommand) -> concurrent.futures.Future[CommandResult]:
         """From another thread (viser callbacks): schedule on the server loop, get a Future."""

@@ -38,6 +38,8 @@ class ServerContext:
     ui_loop: PeriodicLoop | None = None
     urls: dict[str, str] = field(default_factory=dict)
     faults: list[str] = field(default_factory=list)
+    recording_health: Callable[[], dict[str, Any]] | None = None
+    """The session recorder's state (path, messages, dropped, write error), when recording."""
 
     @property
     def station(self) -> Station:
@@ -80,4 +82,5 @@ class ServerContext:
             "controller": station.controller_name,
             "planner_errors": station.planner_errors,
             "collisions": station.collision_count,
+            "recording": self.recording_health() if self.recording_health is not None else {"enabled": False},
         }

@@ -58,6 +58,20 @@ class FlightConfig(StrictModel):
     settle_speed_m_s: PositiveFloat = 0.25
 
 
+class RecordingConfig(StrictModel):
+    """Session recording (gcs.recording): one MCAP file per `gcs up`, flushed at least every second."""
+
+    enabled: bool = True
+    folder: str = "sessions"
+    """Folder of the session files `<UTC timestamp>.mcap` (relative to the working directory)."""
+    path: str | None = None
+    """An explicit file instead of a new one in `folder`."""
+    state_rate_hz: PositiveFloat = 100.0
+    """Highest rate of the recorded agent states [Hz] (the physics rate decimated)."""
+    flush_interval_s: PositiveFloat = 1.0
+    """Longest time between flushes [s]: what a crash can lose."""
+
+
 class ServerSettings(StrictModel):
     """Everything `gcs up` needs; the defaults are the embedded demo (forest, 3 physical + 3 virtual)."""
 
@@ -88,6 +102,8 @@ class ServerSettings(StrictModel):
     """Goal grid spacing when several agents get one goal [m]."""
     ui: bool = True
     """Serve the viser 3D view."""
+    recording: RecordingConfig = RecordingConfig()
+    """Session recording, on by default (`gcs up --no-record` turns it off)."""
 
     @property
     def agent_count(self) -> int:

@@ -13,6 +13,7 @@ import time
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 from scipy.optimize import linear_sum_assignment
@@ -43,6 +44,14 @@ class StationEvent:
     time_s: float
     level: str
     text: str
+
+
+class StationTap(Protocol):
+    """Something that watches the ticks without changing anything (`gcs.recording.tap.SessionTap`)."""
+
+    def after_physics(self, station: Station) -> None: ...
+
+    def after_control(self, station: Station, time_s: float) -> None: ...
 
 
 class Station:
@@ -107,11 +116,15 @@ class Station:
         self._pending: tuple[np.ndarray, np.ndarray] | None = None
         self._goal_serial = np.zeros(n, dtype=np.int64)
         self._has_table = False
+        self.taps: list[StationTap] = []
+        """Observers (the session recorder) told after every physics batch and control tick."""
 
     # -- ticks -------------------------------------------------------------------------------
     def physics(self, steps: int) -> None:
         self.fleet.advance(steps)
         self.time_s += steps * self.physics_dt
+        for tap in self.taps:
+            tap.after_physics(self)
 
     def control(self, time_s: float) -> None:
         """Control tick: phase events, references, controller, setpoints, collision check."""
@@ -139,6 +152,8 @@ class Station:
             ids = ", ".join(str(self.registry.ids[i]) for i in np.flatnonzero(new))
             self._event("warning", f"collision: agent(s) {ids} inside an obstacle's or another agent's safety radius")
         self.collisions = report
+        for tap in self.taps:
+            tap.after_control(self, time_s)
 
     def planning(self, time_s: float) -> None:
         """Planning tick: the planner sees every agent; agents on a mission are the active ones."""
