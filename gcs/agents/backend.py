@@ -91,6 +91,19 @@ class AgentBackend(ABC):
     def advance(self, steps: int) -> None:  # noqa: B027 - real vehicles move on their own
         """Advance simulated physics by `steps` physics steps; a no-op for real vehicles."""
 
+    def holding(self) -> np.ndarray:
+        """(N,) bool: agents the backend holds in place on its own (e.g. a mocap dropout); the planner
+        treats them as static obstacles. Default: none."""
+        return np.zeros(self.count, dtype=bool)
+
+    def status_reasons(self) -> list[str]:
+        """Per agent, why it is not flying normally ("mocap dropout: ...", "no heartbeat ..."), or ""."""
+        return [""] * self.count
+
+    def health(self) -> dict[str, object]:
+        """Counters and rates for the health endpoint (link statistics, mocap rates); default: none."""
+        return {}
+
     def close(self) -> None:  # noqa: B027 - nothing to release for in-process backends
         """Release links and threads."""
 
@@ -146,6 +159,16 @@ class Fleet:
     def advance(self, steps: int) -> None:
         for backend in self.backends:
             backend.advance(steps)
+
+    def holding(self) -> np.ndarray:
+        return np.concatenate([b.holding() for b in self.backends])
+
+    def status_reasons(self) -> list[str]:
+        return [reason for b in self.backends for reason in b.status_reasons()]
+
+    def health(self) -> dict[str, object]:
+        """Health of the backends that report any, by backend name."""
+        return {b.name: h for b in self.backends if (h := b.health())}
 
     def close(self) -> None:
         for backend in self.backends:

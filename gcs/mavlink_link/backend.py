@@ -39,6 +39,8 @@ class MavlinkBackend(AgentBackend):
             "attitude" (SET_ATTITUDE_TARGET from the controller output).
         thrust_scale: needed for attitude setpoints (thrust [N] -> [0, 1]).
         own_link: close the link with the backend.
+        initial_positions_m: (N, 3) [m; ENU] reported until a vehicle's first position arrives
+            (default: the origin).
     """
 
     name = "mavlink"
@@ -52,6 +54,7 @@ class MavlinkBackend(AgentBackend):
         setpoints: Literal["position", "attitude"] = "position",
         thrust_scale: ThrustScale | None = None,
         own_link: bool = False,
+        initial_positions_m: np.ndarray | None = None,
     ) -> None:
         if setpoints == "attitude" and thrust_scale is None:
             raise ValueError("attitude setpoints need a thrust_scale (vehicle max thrust or hover throttle)")
@@ -64,6 +67,8 @@ class MavlinkBackend(AgentBackend):
         self._motors_off_at = np.full(n, np.nan)
         self._offboard_requested = np.zeros(n, dtype=bool)
         self._last_position = np.zeros((n, 3))
+        if initial_positions_m is not None:
+            self._last_position[:] = np.asarray(initial_positions_m, dtype=float).reshape(n, 3)
         self.events: deque[LinkEvent] = deque(maxlen=EVENT_HISTORY)
         self.command_results: deque[CommandResult] = deque(maxlen=EVENT_HISTORY)
         self._lock = threading.Lock()

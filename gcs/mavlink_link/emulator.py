@@ -75,6 +75,8 @@ class EmulatorConfig(StrictModel):
     control_rate_hz: float = Field(default=100.0, gt=0.0)
     spacing_m: float = 1.0
     """Vehicles start on the ground along world x, this far apart [m]."""
+    start_positions_m: list[tuple[float, float, float]] | None = None
+    """Start (home) position of each vehicle [m; ENU]; overrides `spacing_m` (one row per vehicle)."""
     latency_s: float = Field(default=0.0, ge=0.0)
     """Injected one-way delay on every frame in and out [s]."""
     loss_probability: float = Field(default=0.0, ge=0.0, le=1.0)
@@ -106,6 +108,10 @@ class VehicleEmulator:
         self.vehicle = load_vehicle(cfg.vehicle)
         start = np.zeros((cfg.count, 3))
         start[:, 0] = cfg.spacing_m * np.arange(cfg.count)
+        if cfg.start_positions_m is not None:
+            if len(cfg.start_positions_m) != cfg.count:
+                raise ValueError(f"start_positions_m has {len(cfg.start_positions_m)} rows for {cfg.count} vehicles")
+            start = np.asarray(cfg.start_positions_m, dtype=float).reshape(cfg.count, 3)
         self.simulator = Simulator(
             self.vehicle, cfg.count, rate_hz=cfg.physics_rate_hz, seed=cfg.seed,
             initial_state=QuadState.at_rest(start, 0.0), apply_effects=cfg.apply_effects,

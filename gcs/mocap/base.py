@@ -100,6 +100,11 @@ class DropoutMonitor:
             with self._lock:
                 self.latest[agent] = pose
 
+    def latest_poses(self) -> dict[int, MocapPose]:
+        """A copy of the latest pose of every agent seen so far (thread-safe)."""
+        with self._lock:
+            return dict(self.latest)
+
     def check(self) -> list[MocapEvent]:
         """Events since the last check: dropouts of agents silent for longer than the timeout, and restores."""
         now = self._clock()
