@@ -66,6 +66,9 @@ class AgentStatus(BaseModel):
     colliding: bool
     obstacle_clearance_m: float | None
     plan_status: str
+    status_reason: str | None = Field(
+        default=None, description="why the agent is not flying normally (link lost, mocap dropout: holding, ...)"
+    )
 
 
 class AgentsResponse(BaseModel):

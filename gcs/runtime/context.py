@@ -82,5 +82,6 @@ class ServerContext:
             "controller": station.controller_name,
             "planner_errors": station.planner_errors,
             "collisions": station.collision_count,
+            "backends": station.fleet.health(),
             "recording": self.recording_health() if self.recording_health is not None else {"enabled": False},
         }

@@ -29,6 +29,7 @@ class StationSnapshot:
         motors_off_at_s: (N,) monotonic [s], NaN if never.
         obstacle_clearance_m: (N,) [m].
         plan_status: (N,) PlanStatus values.
+        reasons: per agent, why it is not flying normally (link lost, mocap dropout, ...), or "".
     """
 
     time_s: float
@@ -48,6 +49,7 @@ class StationSnapshot:
     colliding: np.ndarray
     obstacle_clearance_m: np.ndarray
     plan_status: np.ndarray
+    reasons: tuple[str, ...] = ()
 
     def state_label(self, index: int) -> str:
         return STATE_LABELS[int(self.states[index])]
@@ -76,4 +78,5 @@ def take_snapshot(station: Station) -> StationSnapshot:
         colliding=station.collisions.colliding.copy(),
         obstacle_clearance_m=station.collisions.obstacle_clearance_m.copy(),
         plan_status=station.plan_status.copy(),
+        reasons=tuple(station.fleet.status_reasons()),
     )

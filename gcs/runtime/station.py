@@ -176,7 +176,7 @@ class Station:
             goal=np.where(mission[:, None], self.flight.goal, np.nan),
             active=mission,
             radius=self.registry.radius_m,
-            static=self.flight.in_states(FlightState.LINK_LOST),
+            static=self.flight.in_states(FlightState.LINK_LOST) | self.fleet.holding(),
         )
         self._pending = (mission, self._goal_serial.copy())
         runner.submit(inputs)

@@ -160,6 +160,9 @@ class ControlPanel:
             agent = self.registry.agents[index]
             x, y, z = snap.position_m[index]
             link = "ok" if snap.link_ok[index] else "LOST"
+            reason = snap.reasons[index] if index < len(snap.reasons) else ""
+            if reason:
+                link += f" ({reason})"
             motors = " (off)" if snap.motors_off[index] else ""
             lines.append(
                 f"| {agent.agent_id} | {agent.kind} | {snap.state_label(index)}{motors} | "
