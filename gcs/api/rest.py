@@ -32,6 +32,7 @@ from gcs.api.models import (
     SwarmGoalBody,
     WorldResponse,
 )
+from gcs.api.twin_routes import build_twin_router
 from gcs.runtime.commands import CommandResult, OperatorCommand
 from gcs.runtime.context import ServerContext
 from gcs.runtime.snapshot import PLAN_LABELS, StationSnapshot, take_snapshot
@@ -209,6 +210,8 @@ def build_router() -> APIRouter:
         except ValueError as error:
             raise HTTPException(422, str(error)) from None
         return SelectionResponse(current=ctx.station.controller_name, available=ctx.controllers())
+
+    router.include_router(build_twin_router(context, require_token))
 
     @router.get("/health", tags=["health"])
     async def health(ctx: Context) -> dict:

@@ -27,6 +27,7 @@ from gcs.runtime.planner_runner import InlinePlannerRunner, PlannerRunner, Proce
 from gcs.runtime.scheduler import FixedRateScheduler
 from gcs.runtime.settings import ServerSettings
 from gcs.runtime.station import Station
+from gcs.runtime.twins import TwinSet, build_twins
 from gcs.sim_agents import Simulator
 from gcs.types import QuadState
 from gcs.vehicle import VehicleConfig, VehicleParams, load_vehicle
@@ -44,6 +45,8 @@ class Assembly:
     world: World
     station: Station
     scheduler: FixedRateScheduler
+    twins: TwinSet | None = None
+    """Shadow twins of the physical agents (a station tap)."""
 
 
 def available_planners() -> list[str]:
@@ -216,4 +219,11 @@ def build(
     )
     if not math.isclose(scheduler.dt, simulator.dt):
         raise ValueError("scheduler and simulator disagree on the physics step")
-    return Assembly(settings=settings, world=world, station=station, scheduler=scheduler)
+    twin_settings = settings.twins
+    twins = build_twins(
+        np.flatnonzero(registry.physical), configs, QuadState.at_rest(positions), rate_hz=rates.physics_hz,
+        ground_z_m=ground_z, nominal=twin_settings.nominal, resync_interval_s=twin_settings.resync_interval_s,
+        fitted=load_vehicle(twin_settings.fitted_vehicle) if twin_settings.fitted_vehicle else None,
+    )
+    station.taps.append(twins)
+    return Assembly(settings=settings, world=world, station=station, scheduler=scheduler, twins=twins)

@@ -72,6 +72,18 @@ class RecordingConfig(StrictModel):
     """Longest time between flushes [s]: what a crash can lose."""
 
 
+class TwinConfig(StrictModel):
+    """Live shadow twins of the physical agents (gcs.runtime.twins)."""
+
+    nominal: bool = True
+    """Fly a nominal twin (the agent's vehicle config, effects off) beside every physical agent."""
+    resync_interval_s: PositiveFloat | None = 1.0
+    """Re-synchronise each twin to its agent every this many seconds in flight [s], so the gap is a 1 s
+    prediction error (the gap tool's horizon); None: only on the ground (the gap then drifts)."""
+    fitted_vehicle: str | None = None
+    """A twin vehicle config (from `gcs vehicle twin`, name or path) flown beside every physical agent."""
+
+
 class ServerSettings(StrictModel):
     """Everything `gcs up` needs; the defaults are the embedded demo (forest, 3 physical + 3 virtual)."""
 
@@ -102,6 +114,8 @@ class ServerSettings(StrictModel):
     """Goal grid spacing when several agents get one goal [m]."""
     ui: bool = True
     """Serve the viser 3D view."""
+    twins: TwinConfig = TwinConfig()
+    """Shadow twins of the physical agents (nominal and fitted models flown on the same setpoints)."""
     recording: RecordingConfig = RecordingConfig()
     """Session recording, on by default (`gcs up --no-record` turns it off)."""
 

@@ -9,6 +9,7 @@ from gcs.runtime.context import ServerContext
 from gcs.runtime.snapshot import take_snapshot
 from gcs.ui.panel import ControlPanel
 from gcs.ui.scene import SceneView
+from gcs.ui.twin_view import TwinGhosts, TwinPanel
 
 PANEL_EVERY_TICKS = 6
 """The status panel and plot are refreshed every this many UI ticks (5 Hz at 30 Hz)."""
@@ -65,6 +66,9 @@ class OperatorUi:
             station.controller_name,
             station.ground_z_m + station.flight.settings.takeoff_height_m,
         )
+        twins = ctx.assembly.twins
+        self.ghosts = TwinGhosts(self.server.scene)
+        self.twin_panel = TwinPanel(self.server.gui, station.registry, twins.resync_interval_s if twins else None)
         self.server.scene.on_click()(self._on_click)
         self._tick = 0
         self._event_serial = station.event_serial
@@ -84,8 +88,11 @@ class OperatorUi:
         snap = take_snapshot(station)
         with self.server.atomic():
             self.scene.update(snap, labels=self._tick % LABELS_EVERY_TICKS == 0)
+            twins = self.ctx.assembly.twins.snapshots() if self.ctx.assembly.twins is not None else []
+            self.ghosts.update(twins)
             if self._tick % PANEL_EVERY_TICKS == 0:
                 self.panel.update(snap)
+                self.twin_panel.update(snap.time_s, twins)
             if self._tick % PLANS_EVERY_TICKS == 0:
                 self.scene.update_plans([station.preview(i) for i in range(station.registry.count)])
         self._notify_events()
