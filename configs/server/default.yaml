@@ -25,4 +25,4 @@ recording:
   folder: sessions       # sessions/<UTC timestamp>.mcap, relative to the working directory
   path: null             # an explicit file instead
   state_rate_hz: 100     # agent states [Hz], the physics rate decimated
-  flush_interval_s: 1.0  # longest time between flushes [s]: what a crash can lose
+  flush_interval_s: 0.5  # longest time between flushes [s]: about what a crash can lose

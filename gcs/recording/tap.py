@@ -13,6 +13,7 @@ from __future__ import annotations
 import datetime
 import functools
 import logging
+import math
 import queue
 import threading
 from collections.abc import Callable
@@ -163,7 +164,8 @@ class SessionTap:
         t = station.time_s
         if t + 1e-9 < self._next_state_s:
             return
-        self._next_state_s = t + self.state_period_s - 1e-9
+        # On a fixed grid of station time, so a batch that overshoots one instant does not shift the rest.
+        self._next_state_s = (math.floor(t / self.state_period_s + 1e-6) + 1) * self.state_period_s - 1e-9
         labels = [_LABELS[int(s)] for s in station.flight.states]
         self._put(self.recorder.record_states, t, self._ids, labels, _copy_state(station.fleet.telemetry().state))
 
@@ -284,6 +286,8 @@ def start_recording(settings: ServerSettings, station: Station, dispatcher: Comm
     recorder = SessionRecorder(path, flush_interval_s=config.flush_interval_s)
     tap = SessionTap(recorder, state_rate_hz=config.state_rate_hz)
     tap.start(station, settings.model_dump(mode="json"))
+    steps = round(1.0 / (config.state_rate_hz * station.physics_dt))
+    station.tap_every_steps = max(1, steps)
     station.taps.append(tap)
     dispatcher.listeners.append(tap)
     return tap

@@ -68,8 +68,8 @@ class RecordingConfig(StrictModel):
     """An explicit file instead of a new one in `folder`."""
     state_rate_hz: PositiveFloat = 100.0
     """Highest rate of the recorded agent states [Hz] (the physics rate decimated)."""
-    flush_interval_s: PositiveFloat = 1.0
-    """Longest time between flushes [s]: what a crash can lose."""
+    flush_interval_s: PositiveFloat = 0.5
+    """Longest time between flushes [s]: about what a crash can lose (half the 1 s the design allows)."""
 
 
 class TwinConfig(StrictModel):

@@ -118,13 +118,22 @@ class Station:
         self._has_table = False
         self.taps: list[StationTap] = []
         """Observers (the session recorder) told after every physics batch and control tick."""
+        self.tap_every_steps = 0
+        """With taps, physics batches end on every this many steps (the recorded state rate); 0: as scheduled."""
+        self._physics_steps = 0
 
     # -- ticks -------------------------------------------------------------------------------
     def physics(self, steps: int) -> None:
-        self.fleet.advance(steps)
-        self.time_s += steps * self.physics_dt
-        for tap in self.taps:
-            tap.after_physics(self)
+        """Advance `steps` physics steps; with taps, in batches ending on every `tap_every_steps`-th step."""
+        every = self.tap_every_steps if self.taps else 0
+        while steps > 0:
+            batch = steps if every <= 0 else min(steps, every - self._physics_steps % every)
+            self.fleet.advance(batch)
+            self._physics_steps += batch
+            self.time_s += batch * self.physics_dt
+            steps -= batch
+            for tap in self.taps:
+                tap.after_physics(self)
 
     def control(self, time_s: float) -> None:
         """Control tick: phase events, references, controller, setpoints, collision check."""
