@@ -170,10 +170,13 @@ class FlightManager:
         if takeoff.any():
             start_z = self._phase_start_m[takeoff, 2]
             target_z = self._hold_m[takeoff, 2]
-            climbed = np.minimum(s.takeoff_speed_m_s * elapsed[takeoff], np.maximum(target_z - start_z, 0.0))
+            ramp = s.takeoff_speed_m_s * elapsed[takeoff]
+            climb = np.maximum(target_z - start_z, 0.0)
             ref_position[takeoff] = self._hold_m[takeoff]
-            ref_position[takeoff, 2] = start_z + climbed
-            ref_velocity[takeoff, 2] = np.where(start_z + climbed < target_z, s.takeoff_speed_m_s, 0.0)
+            ref_position[takeoff, 2] = start_z + np.minimum(ramp, climb)
+            # Compared on the climb, not on start + climbed: rounding can leave that a hair under the
+            # target forever, and an autopilot tracking the velocity feed-forward then climbs past it.
+            ref_velocity[takeoff, 2] = np.where(ramp < climb, s.takeoff_speed_m_s, 0.0)
             ref_yaw[takeoff] = self._hold_yaw[takeoff]
 
         landing = self.in_states(FlightState.LANDING)
