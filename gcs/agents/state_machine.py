@@ -5,6 +5,7 @@ station detects in lower case):
 
     disarmed --ARM--> armed --TAKEOFF--> taking_off --takeoff_complete--> hovering
     hovering --GOAL--> mission --goal_reached--> hovering
+    hovering --MANOEUVRE--> mission (flying an identification manoeuvre) --goal_reached--> hovering
     taking_off | hovering | mission --LAND--> landing --touchdown--> landed
     landed --TAKEOFF--> taking_off;  armed | landed --DISARM--> disarmed
     any --ESTOP--> estop (motors off);  estop --DISARM (on the ground)--> disarmed
@@ -56,13 +57,16 @@ class Command(enum.IntEnum):
     TOUCHDOWN = 8
     LINK_LOST = 9
     LINK_RESTORED = 10
+    MANOEUVRE = 11
 
     @property
     def label(self) -> str:
         return self.name.lower()
 
 
-OPERATOR_COMMANDS = (Command.ARM, Command.DISARM, Command.TAKEOFF, Command.LAND, Command.GOAL, Command.ESTOP)
+OPERATOR_COMMANDS = (
+    Command.ARM, Command.DISARM, Command.TAKEOFF, Command.LAND, Command.GOAL, Command.ESTOP, Command.MANOEUVRE
+)
 AIRBORNE_STATES = frozenset({FlightState.TAKING_OFF, FlightState.HOVERING, FlightState.MISSION, FlightState.LANDING})
 """States in which the station flies the agent with the position controller."""
 MOTORS_IDLE_STATES = frozenset({FlightState.ARMED, FlightState.LANDED})
@@ -87,6 +91,7 @@ _TRANSITIONS: dict[tuple[Command, FlightState], FlightState] = {
     (_C.GOAL, _S.TAKING_OFF): _S.TAKING_OFF,  # the goal waits for the end of the take-off
     (_C.GOAL, _S.HOVERING): _S.MISSION,
     (_C.GOAL, _S.MISSION): _S.MISSION,
+    (_C.MANOEUVRE, _S.HOVERING): _S.MISSION,  # a manoeuvre starts and ends at rest at the hover point
     (_C.TAKEOFF_COMPLETE, _S.TAKING_OFF): _S.HOVERING,
     (_C.GOAL_REACHED, _S.MISSION): _S.HOVERING,
     (_C.TOUCHDOWN, _S.LANDING): _S.LANDED,
@@ -109,6 +114,7 @@ _VERB = {
     _C.LAND: "land",
     _C.GOAL: "go to goal",
     _C.ESTOP: "stop",
+    _C.MANOEUVRE: "fly a manoeuvre",
 }
 _DESCRIPTION = {
     _S.DISARMED: "is disarmed",
@@ -132,6 +138,11 @@ _HINT = {
     (_C.DISARM, _S.LANDING): "wait for the landing, or use E-STOP",
     (_C.ARM, _S.ESTOP): "disarm it on the ground to clear the emergency stop",
     (_C.TAKEOFF, _S.ESTOP): "disarm it on the ground to clear the emergency stop",
+    (_C.MANOEUVRE, _S.DISARMED): "arm and take off first",
+    (_C.MANOEUVRE, _S.ARMED): "take off first",
+    (_C.MANOEUVRE, _S.LANDED): "take off first",
+    (_C.MANOEUVRE, _S.TAKING_OFF): "wait until it hovers",
+    (_C.MANOEUVRE, _S.MISSION): "wait until it hovers",
 }
 
 

@@ -18,6 +18,7 @@ from fastapi.responses import JSONResponse
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 
 from gcs.agents.state_machine import Command
+from gcs.api.manoeuvre_routes import build_manoeuvre_router
 from gcs.api.models import (
     AgentsResponse,
     AgentStatus,
@@ -212,6 +213,7 @@ def build_router() -> APIRouter:
         return SelectionResponse(current=ctx.station.controller_name, available=ctx.controllers())
 
     router.include_router(build_twin_router(context, require_token))
+    router.include_router(build_manoeuvre_router(context, require_token, _run, _ERRORS))
 
     @router.get("/health", tags=["health"])
     async def health(ctx: Context) -> dict:

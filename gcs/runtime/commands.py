@@ -15,6 +15,7 @@ from dataclasses import dataclass
 from typing import Literal, Protocol
 
 from gcs.agents.state_machine import Command
+from gcs.runtime.manoeuvres import ManoeuvreRequest
 
 ErrorKind = Literal["unknown_agent", "invalid_goal", "illegal_transition", "bad_request"]
 CommandSource = Literal["rest", "ui", "cli", "test", "benchmark"]
@@ -25,12 +26,13 @@ class OperatorCommand:
     """One operator command.
 
     Attributes:
-        command: ARM, DISARM, TAKEOFF, LAND, GOAL or ESTOP.
+        command: ARM, DISARM, TAKEOFF, LAND, GOAL, ESTOP or MANOEUVRE.
         agent_ids: the selection; None for every agent.
         goal_m: goal [m; ENU] for GOAL (the centre of the formation for several agents).
         spacing_m: formation spacing [m] for a GOAL to several agents (None: the station default).
         source: which interface sent it.
         received_at_s: monotonic time [s] the interface received it.
+        manoeuvre: the identification manoeuvre of a MANOEUVRE command.
     """
 
     command: Command
@@ -39,6 +41,7 @@ class OperatorCommand:
     spacing_m: float | None = None
     source: CommandSource = "rest"
     received_at_s: float = 0.0
+    manoeuvre: ManoeuvreRequest | None = None
 
 
 @dataclass(frozen=True, slots=True)

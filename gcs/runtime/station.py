@@ -26,6 +26,7 @@ from gcs.control.base import Controller
 from gcs.geometry import yaw_from_quat
 from gcs.planning.base import PlanningInput, PlanStatus, PlanUpdate
 from gcs.runtime.commands import AgentOutcome, CommandResult, ErrorKind, OperatorCommand
+from gcs.runtime.manoeuvres import ManoeuvreRunner, build_manoeuvre
 from gcs.runtime.planner_runner import PlannerRunner
 from gcs.runtime.safety import CollisionReport, check_collisions, formation, goal_rejection
 from gcs.types import AttitudeTarget, TrajectorySample
@@ -116,6 +117,8 @@ class Station:
         self._pending: tuple[np.ndarray, np.ndarray] | None = None
         self._goal_serial = np.zeros(n, dtype=np.int64)
         self._has_table = False
+        self.manoeuvres = ManoeuvreRunner(n)
+        """Identification manoeuvres being flown (their agents are in the mission state, not planned)."""
         self.taps: list[StationTap] = []
         """Observers (the session recorder) told after every physics batch and control tick."""
         self.tap_every_steps = 0
@@ -139,13 +142,16 @@ class Station:
         """Control tick: phase events, references, controller, setpoints, collision check."""
         telemetry = self.fleet.telemetry()
         self.telemetry = telemetry
-        reached = self.plan_status == PlanStatus.REACHED
+        reached = (self.plan_status == PlanStatus.REACHED) & ~self.manoeuvres.active
         for event in self.flight.detect_events(time_s, telemetry, reached):
             if event == Command.GOAL_REACHED:
                 self.plan_status[self.flight.in_states(FlightState.HOVERING)] = PlanStatus.IDLE
         mission = self.flight.in_states(FlightState.MISSION)
         planned = self._sample_planner(time_s) if mission.any() else None
         reference = self.flight.references(time_s, telemetry, planned)
+        reference, finished = self.manoeuvres.apply(time_s, reference, self.flight.in_states(FlightState.MISSION))
+        if finished.any():  # ended, or its partner in a pair left the mission: hover where it is
+            self.flight.command(Command.GOAL_REACHED, finished, telemetry, time_s)
         modes = self.flight.motor_modes()
         flying = modes == MotorMode.FLY
         if not flying.all():
@@ -176,7 +182,7 @@ class Station:
             self._pending = None
             self._apply_plan(result, mission, serial)
         telemetry = self.telemetry
-        mission = self.flight.in_states(FlightState.MISSION)
+        mission = self.flight.in_states(FlightState.MISSION) & ~self.manoeuvres.active
         inputs = PlanningInput(
             time_s=time_s,
             position=telemetry.state.position.copy(),
@@ -238,6 +244,8 @@ class Station:
             return self._result(name, (), "unknown_agent", str(error), received)
         if command.command == Command.ESTOP:
             return self._estop(selected, received)
+        if command.command == Command.MANOEUVRE:
+            return self._manoeuvre(command, selected, received)
         if command.command not in (Command.ARM, Command.DISARM, Command.TAKEOFF, Command.LAND, Command.GOAL):
             return self._result(name, (), "bad_request", f"{name} is not an operator command", received)
         goals = None
@@ -251,6 +259,9 @@ class Station:
             self._goal_serial[selected] += 1
         telemetry = self.fleet.telemetry()
         result = self.flight.command(command.command, selected, telemetry, self.time_s, goal=goals)
+        if command.command == Command.GOAL and self.manoeuvres.active[result.accepted].any():
+            orphans = self.manoeuvres.cancel(result.accepted) & ~result.accepted
+            self.flight.command(Command.GOAL_REACHED, orphans, telemetry, self.time_s)
         if command.command == Command.ARM:
             self.fleet.arm(result.accepted)
         elif command.command == Command.DISARM:
@@ -273,6 +284,36 @@ class Station:
         refused = [o.reason for o in outcomes if not o.accepted and o.reason]
         message = "; ".join(refused) if refused else f"{name}: {int(result.accepted.sum())} agent(s)"
         return self._result(name, tuple(outcomes), kind, message, received)
+
+    def _manoeuvre(self, command: OperatorCommand, selected: np.ndarray, received: float) -> CommandResult:
+        """Start an identification manoeuvre on the hovering agents of `selected` (refused: 422 with the reason)."""
+        if command.manoeuvre is None:
+            return self._result("manoeuvre", (), "bad_request", "a manoeuvre command needs a manoeuvre", received)
+        telemetry = self.fleet.telemetry()
+        rows = np.flatnonzero(selected & self.flight.in_states(FlightState.HOVERING))
+        manoeuvre = None
+        if rows.size:
+            try:
+                manoeuvre = build_manoeuvre(
+                    command.manoeuvre, telemetry.state.position[rows], self.world, self.registry.radius_m[rows]
+                )
+            except ValueError as error:
+                return self._result("manoeuvre", (), "bad_request", str(error), received)
+        result = self.flight.command(Command.MANOEUVRE, selected, telemetry, self.time_s)
+        outcomes = tuple(
+            AgentOutcome(self.registry.ids[i], bool(result.accepted[i]), FlightState(int(self.flight.states[i])).label,
+                         result.reasons.get(int(i)))
+            for i in np.flatnonzero(selected)
+        )
+        if manoeuvre is None or not result.accepted.any():
+            return self._result("manoeuvre", outcomes, "illegal_transition",
+                                "; ".join(o.reason for o in outcomes if o.reason), received)
+        self.flight.goal[result.accepted] = np.nan
+        self.plan_status[result.accepted] = PlanStatus.IDLE
+        self.manoeuvres.start(rows, manoeuvre, self.time_s)
+        ids = ", ".join(str(self.registry.ids[i]) for i in rows)
+        self._event("info", f"manoeuvre {manoeuvre.name} ({manoeuvre.duration_s:.0f} s): agent(s) {ids}")
+        return self._result("manoeuvre", outcomes, None, f"manoeuvre {manoeuvre.name}: {rows.size} agent(s)", received)
 
     def _estop(self, selected: np.ndarray, received: float) -> CommandResult:
         self.fleet.motors_off(selected, self.clock())

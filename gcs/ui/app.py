@@ -7,6 +7,7 @@ import viser
 
 from gcs.runtime.context import ServerContext
 from gcs.runtime.snapshot import take_snapshot
+from gcs.ui.manoeuvre_view import ManoeuvrePanel
 from gcs.ui.panel import ControlPanel
 from gcs.ui.scene import SceneView
 from gcs.ui.twin_view import TwinGhosts, TwinPanel
@@ -66,6 +67,7 @@ class OperatorUi:
             station.controller_name,
             station.ground_z_m + station.flight.settings.takeoff_height_m,
         )
+        self.manoeuvres = ManoeuvrePanel(self.server.gui, ctx.dispatcher, ctx.clock, self.panel.selected_ids)
         twins = ctx.assembly.twins
         self.ghosts = TwinGhosts(self.server.scene)
         self.twin_panel = TwinPanel(self.server.gui, station.registry, twins.resync_interval_s if twins else None)
