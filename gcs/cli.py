@@ -16,6 +16,8 @@ COMMANDS = {
     "sitl": "Run PX4-compatible emulated vehicles on MAVLink/UDP (like PX4 SITL).",
     "import-ulog": "Convert a PX4 ULog to a flight-log CSV (DESIGN §8) for the gap tool.",
     "export": "Write one agent of a recorded session (.mcap) as a flight-log CSV for the gap tool.",
+    "replay": "Replay a recorded session (.mcap) in the browser 3D view: timeline, play/pause, speed, events.",
+    "rerun": "Re-fly a recorded session's operator commands with another planner or controller; compare metrics.",
     "recover": "Rewrite a session recording cut off by a crash as a complete MCAP, reporting what was kept.",
     "gap": "Sim-to-real gap: which unmodelled effect separates flight logs from the simulator, and where.",
     "vehicle": "Vehicle modelling: rotor constants from bench data, twin from the gap tool's effects, HTML report.",

@@ -124,30 +124,47 @@ class SceneView:
                 self.scene.add_line_segments(f"/world/{name}_region", np.array(lines), rgb, thickness=0.05)
 
     def update(self, snap: StationSnapshot, labels: bool = True) -> None:
-        """Push positions, attitudes, goals, safety colours and (when `labels`) changed labels.
+        """Push the live station's snapshot (see `draw`)."""
+        self.draw(
+            snap.position_m, snap.quaternion, snap.colliding, snap.goal_m,
+            [snap.state_label(i) for i in range(snap.states.shape[0])] if labels else None,
+        )
 
-        Labels are one message each (they cannot be batched), so the caller refreshes them
-        at a lower rate than the batched meshes.
+    def draw(
+        self,
+        position: np.ndarray,
+        quaternion: np.ndarray,
+        colliding: np.ndarray,
+        goal_m: np.ndarray,
+        state_labels: list[str] | None = None,
+    ) -> None:
+        """Draw these arrays (live view and replay): positions, attitudes, goals, safety colours, labels.
+
+        Args:
+            position: (N, 3) [m; ENU]; quaternion: (N, 4) wxyz body->world.
+            colliding: (N,) bool; goal_m: (N, 3) [m], NaN rows without a goal.
+            state_labels: flight state per agent for the labels; None leaves the labels as they are.
+                Labels are one message each (they cannot be batched), so the live view refreshes
+                them at a lower rate than the batched meshes.
         """
-        position, quaternion = snap.position_m, snap.quaternion
         for rows, handle in self._agents.values():
             handle.batched_positions = position[rows]
             handle.batched_wxyzs = quaternion[rows]
         self._axes.batched_positions = position
         self._axes.batched_wxyzs = quaternion
         self._safety.batched_positions = position
-        if not np.array_equal(snap.colliding, self._colliding):
-            self._colliding = snap.colliding.copy()
+        if not np.array_equal(colliding, self._colliding):
+            self._colliding = colliding.copy()
             self._safety.batched_colors = np.where(self._colliding[:, None], COLLIDING_RGB, SAFE_RGB).astype(np.uint8)
-        has_goal = ~np.isnan(snap.goal_m[:, 0])
-        self._goals.batched_positions = np.where(has_goal[:, None], snap.goal_m, position)
+        has_goal = ~np.isnan(goal_m[:, 0])
+        self._goals.batched_positions = np.where(has_goal[:, None], goal_m, position)
         self._goals.batched_scales = np.where(has_goal, 0.12, _HIDDEN)
-        if not labels:
+        if state_labels is None:
             return
         moved = np.linalg.norm(position - self._label_positions, axis=1) > LABEL_MOVE_THRESHOLD_M
-        for index in range(snap.states.shape[0]):
+        for index, state in enumerate(state_labels):
             agent = self.registry.agents[index]
-            text = f"{agent.agent_id} {agent.kind[0].upper()} {snap.state_label(index)}"
+            text = f"{agent.agent_id} {agent.kind[0].upper()} {state}"
             if text != self._label_texts[index]:
                 self._labels[index].text = text
                 self._label_texts[index] = text
