@@ -137,6 +137,6 @@ def test_kill_9_loses_at_most_one_second(tmp_path: Path) -> None:
     assert data.complete
     last_state_s = data.states().t[-1]
     loss_s = killed_at_s - last_state_s
-    print(f"kill -9 at station time {killed_at_s:.3f} s; last recovered state {last_state_s:.3f} s: lost {loss_s:.3f} s")
+    print(f"kill -9 after station time {killed_at_s:.3f} s; last recovered state {last_state_s:.3f} s")
     assert loss_s <= MAX_CRASH_LOSS_S
     assert [c["command"]["command"] for c in data.payloads(schemas.COMMANDS)] == ["arm", "takeoff"]
