@@ -144,7 +144,13 @@ def prepare_flight(
     velocity = _fill_edges(velocity, filt.half)
     acceleration_all = correlate_valid(position, filt.second)
     height = position[:, 2] - ground_z_m
-    _check_units(name, log.mass, position, rotation, thrust_command, velocity, acceleration_all, filt.half)
+    thrust = nominal_thrust(thrust_command, dt, nominal)
+    hover_speed = np.sqrt(np.maximum(thrust, 0.0) / (ROTOR_COUNT * nominal.motor_constant)) if (
+        nominal.motor_constant > 0
+    ) else np.zeros_like(thrust)
+    drag = ROTOR_COUNT * nominal.rotor_drag_coefficient * hover_speed / log.mass
+    _check_units(name, log.mass, position, rotation, thrust_command, velocity, acceleration_all, filt.half,
+                 nominal_drag_acceleration(rotation, velocity, drag))
 
     step = max(round(1.0 / (eval_rate_hz * dt)), 1)
     candidates = np.arange(filt.window, t.shape[0] - filt.window, step)
@@ -154,11 +160,6 @@ def prepare_flight(
     if index.size < 10:
         raise FlightLogError(f"{name}: column 'pz': fewer than 10 airborne samples (is the vehicle flying?)")
 
-    thrust = nominal_thrust(thrust_command, dt, nominal)
-    hover_speed = np.sqrt(np.maximum(thrust, 0.0) / (ROTOR_COUNT * nominal.motor_constant)) if (
-        nominal.motor_constant > 0
-    ) else np.zeros_like(thrust)
-    drag = ROTOR_COUNT * nominal.rotor_drag_coefficient * hover_speed / log.mass
     axial_speed = np.abs(np.einsum("ti,ti->t", rotation[:, :, 2], velocity))
     inflow = np.clip(1.0 - axial_speed / nominal.zero_thrust_airspeed_m_s, 0.0, 1.0)
     others = (
@@ -213,6 +214,19 @@ def nominal_thrust(command: np.ndarray, dt: float, nominal: NominalModel) -> np.
     return per_rotor * speeds**2
 
 
+def nominal_drag_acceleration(rotation: np.ndarray, velocity: np.ndarray, drag_1_s: np.ndarray) -> np.ndarray:
+    """The nominal model's rotor drag [m/s^2; ENU], (T, 3): -d R P R^T v with P the rotor-plane projection.
+
+    Args:
+        rotation: attitude body->world (T, 3, 3).
+        velocity: [m/s; ENU] (T, 3).
+        drag_1_s: linear drag coefficient per sample [1/s] (T,) (`FlightData.nominal_drag_1_s`).
+    """
+    body_velocity = np.einsum("tji,tj->ti", rotation, velocity)
+    body_velocity[:, 2] = 0.0  # the plugin's drag acts in the rotor plane only
+    return -np.einsum("tij,tj->ti", rotation, body_velocity) * drag_1_s[:, None]
+
+
 def _uniform(log: FlightLog) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray | None]:
     """Time from the start, positions, quaternions, thrust and velocities on a uniform grid."""
     t = log.t - log.t[0]
@@ -249,8 +263,15 @@ def _check_units(
     velocity: np.ndarray,
     acceleration: np.ndarray,
     half: int,
+    nominal_drag: np.ndarray,
 ) -> None:
-    """Raise FlightLogError for the usual unit and convention mistakes, naming the column."""
+    """Raise FlightLogError for the usual unit and convention mistakes, naming the column.
+
+    The attitude checks compare the motion with what the nominal model predicts from the logged
+    attitude: thrust tilt plus the nominal rotor drag `nominal_drag` [m/s^2] (T, 3). Without the
+    drag, a vehicle whose nominal drag is large (literature Crazyflie: ~0.8 m/s^2 per m/s) leans
+    into it in steady flight, and that honest lean looked like a quaternion-order error.
+    """
     inner = acceleration[half : acceleration.shape[0] - half]
     typical_acceleration = float(np.median(np.linalg.norm(inner, axis=1)))
     if typical_acceleration > _MAX_PLAUSIBLE_ACCELERATION_M_S2:
@@ -265,7 +286,7 @@ def _check_units(
             "from vertical for most of the flight; expected scalar-first (w, x, y, z) body(FLU)->world "
             "(xyzw order or NED/FRD by mistake?)"
         )
-    predicted = rotation[:, :2, 2] * (thrust / mass)[:, None]  # horizontal thrust acceleration
+    predicted = rotation[:, :2, 2] * (thrust / mass)[:, None] + nominal_drag[:, :2]  # horizontal, nominal model
     valid = np.isfinite(acceleration[:, 0])
     # Thrust against what the motion needs, m |a + g e3| (m g in hover), over the whole flight.
     needed = mass * np.linalg.norm(acceleration[valid] + np.array([0.0, 0.0, GRAVITY_M_S2]), axis=1)
