@@ -58,6 +58,13 @@ def create_app(
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         assembly = build(settings, clock, planner_process=True)
         station = assembly.station
+        if assembly.physical is not None:  # MAVLink link, mocap and the emulated rig; waits for every vehicle
+            try:
+                await asyncio.to_thread(assembly.physical.start)
+            except BaseException:
+                station.close()
+                station.fleet.close()
+                raise
         station.control(0.0)  # warm up the first (allocating) calls before the clock starts
         dispatcher = CommandDispatcher(station, clock)
         dispatcher.bind(asyncio.get_running_loop())

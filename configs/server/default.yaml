@@ -1,5 +1,6 @@
 # `gcs up` with no arguments: the embedded demo scenario.
-# A pillar forest with a mixed swarm: 3 simulated stand-ins for physical drones + 3 virtual drones.
+# The Gestelt setup: a pillar forest with 3 "physical" drones (emulated PX4 over MAVLink, posed by an
+# emulated mocap system) and 3 virtual drones; `gcs up --simulated-only` makes the physical ones sim stand-ins.
 # Units: metres, seconds, Hz; ENU world frame.
 host: 127.0.0.1          # bind address of REST API and viser UI (localhost only)
 rest_port: 8000          # REST API (OpenAPI docs at /docs)
@@ -7,7 +8,7 @@ viser_port: 8080         # 3D view; moves to the next free port if busy (the rea
 token: null              # bearer token for control actions; null = generate one at start
 world: forest            # configs/worlds/<name>.yaml
 swarm:
-  - {count: 3, kind: physical, vehicle: nuswarm, backend: sim}   # stand-ins for physical drones
+  - {count: 3, kind: physical, vehicle: nuswarm, backend: mavlink}  # emulated PX4 drones (see physical:)
   - {count: 3, kind: virtual, vehicle: nuswarm, backend: sim}
 planner: pipeline        # configs/planners/<name>; `direct` is the obstacle-blind test fallback
 controller: rpt          # configs/controllers/<name>.yaml
@@ -26,3 +27,24 @@ recording:
   path: null             # an explicit file instead
   state_rate_hz: 100     # agent states [Hz], the physics rate decimated
   flush_interval_s: 0.5  # longest time between flushes [s]: about what a crash can lose
+physical:                # the mavlink agents (docs/user-guide.md, "Physical agents")
+  emulate: true          # start the PX4 emulator + mocap emulator (a child process) on loopback ports
+  agents: []             # [{url, system_id, rigid_body}] per agent; empty = system ids 1..N, phys-<i>, url auto
+  setpoints: position    # position (SET_POSITION_TARGET_LOCAL_NED) or attitude (SET_ATTITUDE_TARGET)
+  link:
+    heartbeat_timeout_s: 1.5   # no HEARTBEAT for this long -> link_lost [s]
+    setpoint_rate_hz: 50       # offboard stream [Hz]
+    estop_level: kill          # kill = force-disarm, terminate = DO_FLIGHTTERMINATION
+    mocap_message: vision_position_estimate  # or odometry
+  mocap:
+    backend: emulator    # emulator | udp | vicon | optitrack | qualisys | vrpn | mock
+    hostname: 127.0.0.1
+    port: 0              # UDP pose stream port (0: any free port)
+    dropout_hold_s: 0.3  # no pose for this long -> the agent holds, with the reason in its status [s]
+    forward_rate_hz: 50  # poses forwarded to each vehicle [Hz] (>= 30)
+    emulator: {rate_hz: 100, noise_std_m: 0.0005, latency_s: 0.005, dropout_probability: 0.0, dropout_duration_s: 0.5}
+  emulator:
+    vehicle: nuswarm_physical  # the higher-fidelity "physical" model the emulated drones fly
+    apply_effects: true
+    in_process: false    # false: a child process (own CPU, like real drones); true: threads in the server
+    startup_timeout_s: 10

@@ -112,6 +112,7 @@ def agent_status(ctx: ServerContext, snap: StationSnapshot, index: int) -> Agent
         colliding=bool(snap.colliding[index]),
         obstacle_clearance_m=clearance if math.isfinite(clearance) else None,
         plan_status=PLAN_LABELS.get(int(snap.plan_status[index]), "idle"),
+        status_reason=(snap.reasons[index] or None) if index < len(snap.reasons) else None,
     )
 
 

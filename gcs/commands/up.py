@@ -9,6 +9,7 @@ import sys
 from typing import Any
 
 from gcs.runtime.context import ServerContext
+from gcs.runtime.physical import PhysicalAgents
 from gcs.runtime.settings import DEFAULT_SERVER_CONFIG, load_server_settings
 
 
@@ -19,7 +20,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="server config: a name in configs/server/ or a YAML path (default: %(default)s, the forest demo)",
     )
     parser.add_argument("--world", help="world config name or path (configs/worlds/)")
-    parser.add_argument("--physical", type=int, metavar="N", help="number of (simulated stand-ins for) physical agents")
+    parser.add_argument("--physical", type=int, metavar="N", help="number of physical agents (emulated PX4 drones)")
+    parser.add_argument(
+        "--simulated-only",
+        action="store_true",
+        help="fly the physical agents as simulated stand-ins (no MAVLink, no emulator, no mocap)",
+    )
     parser.add_argument("--virtual", type=int, metavar="N", help="number of virtual agents")
     parser.add_argument("--vehicle", help="vehicle config of every agent (configs/vehicles/)")
     parser.add_argument("--planner", help="planner name (pipeline, olfati_saber, ...; direct = obstacle-blind test)")
@@ -53,14 +59,16 @@ def overrides_from(args: argparse.Namespace) -> dict[str, Any]:
     if recording:
         base = load_server_settings(args.config).recording.model_dump()
         overrides["recording"] = {**base, **recording}
-    if args.physical is not None or args.virtual is not None or args.vehicle is not None:
-        base = load_server_settings(args.config)
-        vehicle = args.vehicle or base.swarm[0].vehicle
-        physical = (
-            args.physical if args.physical is not None else sum(g.count for g in base.swarm if g.kind == "physical")
-        )
-        virtual = args.virtual if args.virtual is not None else sum(g.count for g in base.swarm if g.kind == "virtual")
-        groups = [{"count": physical, "kind": "physical", "vehicle": vehicle}] if physical else []
+    simulated_only = getattr(args, "simulated_only", False)
+    if args.physical is not None or args.virtual is not None or args.vehicle is not None or simulated_only:
+        file_settings = load_server_settings(args.config)
+        swarm = file_settings.swarm
+        vehicle = args.vehicle or swarm[0].vehicle
+        physical = args.physical if args.physical is not None else sum(g.count for g in swarm if g.kind == "physical")
+        virtual = args.virtual if args.virtual is not None else sum(g.count for g in swarm if g.kind == "virtual")
+        backend = next((g.backend for g in swarm if g.kind == "physical"), "mavlink")
+        backend = "sim" if simulated_only else backend
+        groups = [{"count": physical, "kind": "physical", "vehicle": vehicle, "backend": backend}] if physical else []
         groups += [{"count": virtual, "kind": "virtual", "vehicle": vehicle}] if virtual else []
         if not groups:
             raise ValueError("the swarm needs at least one agent (--physical or --virtual > 0)")
@@ -72,11 +80,15 @@ def announce(ctx: ServerContext) -> None:
     station = ctx.station
     registry = station.registry
     physical = int(registry.physical.sum())
+    rig = ctx.assembly.physical
+    kind = "physical stand-ins" if rig is None else "physical"
     print(
-        f"gcs up: {registry.count} agents ({physical} physical stand-ins, {registry.count - physical} virtual) "
+        f"gcs up: {registry.count} agents ({physical} {kind}, {registry.count - physical} virtual) "
         f"in world {station.world.name!r}, planner {station.planner_name}, controller {station.controller_name}",
         flush=True,
     )
+    if rig is not None:
+        print(f"  physical agents:   {_physical_summary(rig)}", flush=True)
     if "ui" in ctx.urls:
         print(f"  3D view (browser): {ctx.urls['ui']}", flush=True)
     print(f"  REST API:          {ctx.urls.get('rest', '?')}   (OpenAPI docs: {ctx.urls.get('docs', '?')})", flush=True)
@@ -85,6 +97,19 @@ def announce(ctx: ServerContext) -> None:
     rest = ctx.urls.get("rest", "")
     print(f"  example: curl -X POST -H 'Authorization: Bearer {ctx.token}' {rest}/swarm/arm", flush=True)
     print("  Ctrl-C stops the server (every agent's motors are commanded off first).", flush=True)
+
+
+def _physical_summary(physical: PhysicalAgents) -> str:
+    link = physical.link
+    urls = ", ".join(c.url if c.local_port is None else f"{c.url.rsplit(':', 1)[0]}:{c.local_port}"
+                     for c in link.connections)  # fmt: skip
+    ids = ", ".join(f"{a.system_id}={a.rigid_body}" for a in physical.agents)
+    text = f"MAVLink {urls} (system id=rigid body: {ids}); mocap {physical.settings.mocap.backend}"
+    rig = physical.rig
+    if rig is not None:
+        host = f"child process pid {rig.pid}" if rig.pid is not None else "threads of this process"
+        text += f"; PX4 emulator ({physical.settings.emulator.vehicle}) in {host}"
+    return text + f"; ready in {physical.started_in_s:.1f} s"
 
 
 def run(args: argparse.Namespace) -> int:

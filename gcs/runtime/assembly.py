@@ -21,8 +21,10 @@ from gcs.agents.registry import AgentInfo, AgentRegistry
 from gcs.agents.simulated import SimulatedBackend
 from gcs.control.base import Controller
 from gcs.control.registry import make_controller
+from gcs.mavlink_link.setpoints import ThrustScale
 from gcs.planning.base import Planner
 from gcs.runtime.direct_planner import DIRECT_PLANNER_NAME, DirectFallbackPlanner
+from gcs.runtime.physical import PhysicalAgents, build_physical
 from gcs.runtime.planner_runner import InlinePlannerRunner, PlannerRunner, ProcessPlannerRunner
 from gcs.runtime.scheduler import FixedRateScheduler
 from gcs.runtime.settings import ServerSettings
@@ -47,6 +49,8 @@ class Assembly:
     scheduler: FixedRateScheduler
     twins: TwinSet | None = None
     """Shadow twins of the physical agents (a station tap)."""
+    physical: PhysicalAgents | None = None
+    """The MAVLink agents' link, mocap and emulated rig; `physical.start()` before the loops run."""
 
 
 def available_planners() -> list[str]:
@@ -138,7 +142,8 @@ def build(
     vehicles: dict[str, VehicleConfig] = {}
     agents: list[AgentInfo] = []
     configs: list[VehicleConfig] = []
-    for group in settings.swarm:
+    # MAVLink agents first: every backend owns a contiguous block of the fleet.
+    for group in sorted(settings.swarm, key=lambda g: g.backend != "mavlink"):
         vehicle = vehicles.setdefault(group.vehicle, load_vehicle(group.vehicle))
         radius = group.collision_radius_m or vehicle.collision_radius_m
         for _ in range(group.count):
@@ -159,16 +164,26 @@ def build(
     registry = AgentRegistry(agents)
     radius_max = float(registry.radius_m.max())
     positions = start_positions(world, len(agents), settings.start_spacing_m, 2.0 * radius_max + 0.05, ground_z)
-    simulator = Simulator(
-        configs,
-        rate_hz=settings.rates.physics_hz,
-        seed=settings.seed,
-        initial_state=QuadState.at_rest(positions),
-        ground_z_m=ground_z,
-    )
-    backends: list[AgentBackend] = [SimulatedBackend(simulator)]
-    fleet = Fleet(backends)
     params = VehicleParams.from_configs(configs)
+    backends: list[AgentBackend] = []
+    physical: PhysicalAgents | None = None
+    n_mavlink = sum(agent.backend == "mavlink" for agent in agents)
+    if n_mavlink:
+        attitude = settings.physical.setpoints == "attitude"
+        scale = ThrustScale(max_thrust_n=float(params.max_thrust[0])) if attitude else None
+        physical = build_physical(settings.physical, n_mavlink, positions[:n_mavlink], scale, clock)
+        backends.append(physical.backend)
+    simulator = None
+    if n_mavlink < len(agents):
+        simulator = Simulator(
+            configs[n_mavlink:],
+            rate_hz=settings.rates.physics_hz,
+            seed=settings.seed,
+            initial_state=QuadState.at_rest(positions[n_mavlink:]),
+            ground_z_m=ground_z,
+        )
+        backends.append(SimulatedBackend(simulator))
+    fleet = Fleet(backends)
 
     def controller(name: str) -> Controller:
         config = settings.controller_config if name == settings.controller else None
@@ -217,7 +232,7 @@ def build(
         on_planning=station.planning,
         clock=clock,
     )
-    if not math.isclose(scheduler.dt, simulator.dt):
+    if simulator is not None and not math.isclose(scheduler.dt, simulator.dt):
         raise ValueError("scheduler and simulator disagree on the physics step")
     twin_settings = settings.twins
     twins = build_twins(
@@ -226,4 +241,6 @@ def build(
         fitted=load_vehicle(twin_settings.fitted_vehicle) if twin_settings.fitted_vehicle else None,
     )
     station.taps.append(twins)
-    return Assembly(settings=settings, world=world, station=station, scheduler=scheduler, twins=twins)
+    return Assembly(
+        settings=settings, world=world, station=station, scheduler=scheduler, twins=twins, physical=physical
+    )

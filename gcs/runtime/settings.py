@@ -9,6 +9,7 @@ from pydantic import Field, model_validator
 
 from gcs.agents.registry import AgentKind
 from gcs.config_files import load_yaml_model, resolve_config
+from gcs.runtime.physical_settings import PhysicalSettings
 from gcs.vehicle import StrictModel
 
 SERVER_CONFIG_KIND = "server"
@@ -25,10 +26,17 @@ class SwarmGroupConfig(StrictModel):
     kind: AgentKind = "virtual"
     """`physical` (a real drone, or a simulated stand-in for one with backend `sim`) or `virtual`."""
     vehicle: str = "nuswarm"
-    backend: Literal["sim"] = "sim"
-    """How the group is flown; `sim` is the vectorized simulator (MAVLink etc. plug in here later)."""
+    backend: Literal["sim", "mavlink"] = "sim"
+    """How the group is flown: `sim` (the vectorized simulator) or `mavlink` (PX4 drones, or their
+    emulator, with mocap poses; see `ServerSettings.physical`)."""
     collision_radius_m: PositiveFloat | None = None
     """Safety radius [m]; default: the vehicle config's collision_radius_m."""
+
+    @model_validator(mode="after")
+    def _mavlink_is_physical(self) -> SwarmGroupConfig:
+        if self.backend == "mavlink" and self.kind != "physical":
+            raise ValueError("backend mavlink is for physical agents (kind: physical)")
+        return self
 
 
 class RatesConfig(StrictModel):
@@ -58,6 +66,18 @@ class FlightConfig(StrictModel):
     settle_speed_m_s: PositiveFloat = 0.25
 
 
+class TwinConfig(StrictModel):
+    """Live shadow twins of the physical agents (gcs.runtime.twins)."""
+
+    nominal: bool = True
+    """Fly a nominal twin (the agent's vehicle config, effects off) beside every physical agent."""
+    resync_interval_s: PositiveFloat | None = 1.0
+    """Re-synchronise each twin to its agent every this many seconds in flight [s], so the gap is a 1 s
+    prediction error (the gap tool's horizon); None: only on the ground (the gap then drifts)."""
+    fitted_vehicle: str | None = None
+    """A twin vehicle config (from `gcs vehicle twin`, name or path) flown beside every physical agent."""
+
+
 class RecordingConfig(StrictModel):
     """Session recording (gcs.recording): one MCAP file per `gcs up`, flushed at least every second."""
 
@@ -70,18 +90,6 @@ class RecordingConfig(StrictModel):
     """Highest rate of the recorded agent states [Hz] (the physics rate decimated)."""
     flush_interval_s: PositiveFloat = 0.5
     """Longest time between flushes [s]: about what a crash can lose (half the 1 s the design allows)."""
-
-
-class TwinConfig(StrictModel):
-    """Live shadow twins of the physical agents (gcs.runtime.twins)."""
-
-    nominal: bool = True
-    """Fly a nominal twin (the agent's vehicle config, effects off) beside every physical agent."""
-    resync_interval_s: PositiveFloat | None = 1.0
-    """Re-synchronise each twin to its agent every this many seconds in flight [s], so the gap is a 1 s
-    prediction error (the gap tool's horizon); None: only on the ground (the gap then drifts)."""
-    fitted_vehicle: str | None = None
-    """A twin vehicle config (from `gcs vehicle twin`, name or path) flown beside every physical agent."""
 
 
 class ServerSettings(StrictModel):
@@ -97,7 +105,7 @@ class ServerSettings(StrictModel):
     world: str = "forest"
     swarm: list[SwarmGroupConfig] = Field(
         default_factory=lambda: [
-            SwarmGroupConfig(count=3, kind="physical"),
+            SwarmGroupConfig(count=3, kind="physical", backend="mavlink"),
             SwarmGroupConfig(count=3, kind="virtual"),
         ]
     )
@@ -114,10 +122,12 @@ class ServerSettings(StrictModel):
     """Goal grid spacing when several agents get one goal [m]."""
     ui: bool = True
     """Serve the viser 3D view."""
-    twins: TwinConfig = TwinConfig()
-    """Shadow twins of the physical agents (nominal and fitted models flown on the same setpoints)."""
     recording: RecordingConfig = RecordingConfig()
     """Session recording, on by default (`gcs up --no-record` turns it off)."""
+    twins: TwinConfig = TwinConfig()
+    """Shadow twins of the physical agents (nominal and fitted models flown on the same setpoints)."""
+    physical: PhysicalSettings = PhysicalSettings()
+    """Physical (mavlink) agents: links, mocap, and the emulated rig of the demo."""
 
     @property
     def agent_count(self) -> int:
