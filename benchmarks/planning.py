@@ -10,6 +10,10 @@
    (point mass, so the replans include the in-flight ones). Target: p95 <= 20 ms.
 3. One `olfati_saber` update for 1000 agents in the 40 x 40 m forest. Target: <= 5 ms.
 
+Before 2, the JIT cost of the compiled planning kernels (A*, corridor) is printed: a cold
+compile (a fresh numba cache, in a subprocess) and the warm-up a planner does at
+construction (loading numba's disk cache). Neither is inside the timed replans.
+
 Run: `.venv/bin/python benchmarks/planning.py [--forests 50] [--dynamics quadrotor]`.
 Prints progress and a summary; exits 1 when a target is missed.
 """
@@ -17,7 +21,10 @@ Prints progress and a summary; exits 1 when a target is missed.
 from __future__ import annotations
 
 import argparse
+import os
+import subprocess
 import sys
+import tempfile
 import time
 
 import numpy as np
@@ -145,6 +152,22 @@ def flock_step(world: World) -> bool:
     return float(np.median(ms)) <= FLOCK_TARGET_MS
 
 
+def compile_times() -> None:
+    """Print the cold JIT compile time and the cached warm-up time of the planning kernels (fresh processes)."""
+    code = "from gcs.planning.astar_compiled import warm_up; print(warm_up())"
+
+    def run(env: dict[str, str]) -> float:
+        done = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
+        return float(done.stdout.split()[-1])
+
+    with tempfile.TemporaryDirectory() as cache:
+        cold = run({**os.environ, "NUMBA_CACHE_DIR": cache})
+    run(dict(os.environ))  # fills the default cache if it is empty
+    cached = run(dict(os.environ))
+    print(f"compiled kernels (A*, corridor): cold JIT compile {cold:.1f} s, warm-up at planner construction "
+          f"{cached * 1e3:.0f} ms (numba disk cache); neither is in the timed replans")
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--forests", type=int, default=50)
@@ -154,6 +177,7 @@ def main() -> int:
     ok = True
     world = big_forest()
     ok &= flock_step(world)
+    compile_times()
     for count in (10, 50, 100):
         ok &= replan_times(world, count)
     if not args.skip_forests:

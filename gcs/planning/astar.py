@@ -9,12 +9,15 @@ of any 26-connected path and consistent, so the result is optimal (Hart, Nilsson
 Raphael 1968). Ties in f are broken towards smaller h, which keeps the search narrow in
 open space.
 
-The search is plain Python over flat indices of the padded grid (heapq); `SearchGrid`
-precomputes per-cell move masks, cost factors and flat offsets once per map.
+`SearchGrid` precomputes per-cell move masks, cost factors and flat offsets of the padded
+grid once per map. `search` runs the numba-compiled kernel (`gcs.planning.astar_compiled`,
+~100x faster); `reference_search` is the plain-Python search (heapq) it must agree with,
+kept as the readable reference for the tests.
 """
 
 from __future__ import annotations
 
+import functools
 import heapq
 import itertools
 import math
@@ -26,6 +29,8 @@ from gcs.planning.grid import NEIGHBOUR_OFFSETS
 
 _SQRT2 = math.sqrt(2.0)
 _SQRT3 = math.sqrt(3.0)
+_STAMP_LIMIT = np.iinfo(np.int32).max
+"""Search stamps are int32; at this many searches the workspaces are cleared and stamps restart."""
 
 
 def octile_distance(a: tuple[int, int, int], b: tuple[int, int, int]) -> float:
@@ -70,29 +75,38 @@ class SearchGrid:
     free: np.ndarray
     resolution_m: float
     cost_factor: np.ndarray | None = None
-    _mask: list[int] = field(init=False, repr=False)
-    _cost: list[float] = field(init=False, repr=False)
+    _mask: np.ndarray = field(init=False, repr=False)
+    _cost: np.ndarray = field(init=False, repr=False)
     _moves: dict[int, tuple[tuple[int, float], ...]] = field(init=False, repr=False, default_factory=dict)
     _strides: tuple[int, int] = field(init=False, repr=False)
-    _offsets: list[int] = field(init=False, repr=False)
-    _lengths: list[float] = field(init=False, repr=False)
-    _coordinates: tuple[list[int], ...] = field(init=False, repr=False)
+    _offsets: np.ndarray = field(init=False, repr=False)
+    _lengths: np.ndarray = field(init=False, repr=False)
+    _workspace: tuple[np.ndarray, ...] = field(init=False, repr=False)
+    _stamp: int = field(init=False, repr=False, default=0)
 
     def __post_init__(self) -> None:
         padded = np.pad(self.free, 1, constant_values=False)
         _, sy, sz = padded.shape
         self._strides = (sy * sz, sz)
-        self._mask = _move_masks(padded).ravel().tolist()
+        self._mask = _move_masks(padded).ravel()
         cost = np.ones(padded.shape)
         if self.cost_factor is not None:
             if np.any(self.cost_factor < 1.0):
                 raise ValueError("cost_factor must be >= 1 everywhere (else the heuristic is not admissible)")
             cost[1:-1, 1:-1, 1:-1] = self.cost_factor
-        self._cost = cost.ravel().tolist()
-        grids = np.meshgrid(*(np.arange(s) for s in padded.shape), indexing="ij")
-        self._coordinates = tuple(g.ravel().tolist() for g in grids)
-        self._offsets = [int(o[0] * self._strides[0] + o[1] * self._strides[1] + o[2]) for o in NEIGHBOUR_OFFSETS]
-        self._lengths = [float(np.linalg.norm(o)) * self.resolution_m for o in NEIGHBOUR_OFFSETS]
+        self._cost = cost.ravel()
+        self._offsets = NEIGHBOUR_OFFSETS @ np.array([self._strides[0], self._strides[1], 1], dtype=np.int64)
+        self._lengths = np.linalg.norm(NEIGHBOUR_OFFSETS, axis=1) * self.resolution_m
+        size = self._cost.size
+        # best g [m], parent, seen stamp, closed stamp: valid only where the stamp is the current search's.
+        self._workspace = (np.empty(size), np.empty(size, dtype=np.int64), np.zeros(size, dtype=np.int32),
+                           np.zeros(size, dtype=np.int32))  # fmt: skip
+
+    @functools.cached_property
+    def _python_tables(self) -> tuple[list[int], list[float], tuple[list[int], ...]]:
+        """Masks, costs and padded coordinates as lists, for the reference search only (built on first use)."""
+        grids = np.meshgrid(*(np.arange(s) for s in np.add(self.free.shape, 2)), indexing="ij")
+        return self._mask.tolist(), self._cost.tolist(), tuple(g.ravel().tolist() for g in grids)
 
     def flat(self, cell: tuple[int, int, int]) -> int:
         """Flat index in the padded grid of an unpadded cell (i, j, k)."""
@@ -107,7 +121,7 @@ class SearchGrid:
     def _moves_of(self, mask: int) -> tuple[tuple[int, float], ...]:
         moves = self._moves.get(mask)
         if moves is None:
-            moves = tuple((self._offsets[b], self._lengths[b]) for b in range(26) if mask >> b & 1)
+            moves = tuple((int(self._offsets[b]), float(self._lengths[b])) for b in range(26) if mask >> b & 1)
             self._moves[mask] = moves
         return moves
 
@@ -117,18 +131,60 @@ class SearchGrid:
         goal: tuple[int, int, int],
         *,
         max_expansions: int = 200_000,
-        blocked: set[int] | frozenset[int] = frozenset(),
+        blocked: set[int] | frozenset[int] | np.ndarray = frozenset(),
     ) -> tuple[list[tuple[int, int, int]] | None, float, int]:
-        """Optimal path from `start` to `goal` (unpadded cells).
+        """Optimal path from `start` to `goal` (unpadded cells), by the compiled kernel.
 
         Args:
             start: start cell; must be free.
             goal: goal cell; must be free.
             max_expansions: give up after expanding this many cells.
-            blocked: flat padded indices treated as occupied for this search only.
+            blocked: flat padded indices treated as occupied for this search only (a set or an int array).
 
         Returns:
-            (cells from start to goal or None, path cost [m], expansions made).
+            (cells from start to goal or None, path cost [m], expansions made); the same as
+            `reference_search` (the same path: ties are broken alike).
+        """
+        if not (self.free[start] and self.free[goal]):
+            return None, math.inf, 0
+        s, g = self.flat(start), self.flat(goal)
+        if isinstance(blocked, np.ndarray):
+            blocked_flat = blocked.astype(np.int64, copy=False).ravel()
+        else:
+            blocked_flat = np.fromiter(blocked, dtype=np.int64, count=len(blocked))
+        if np.any(blocked_flat == g):
+            return None, math.inf, 0
+        if self._stamp >= _STAMP_LIMIT:
+            self._workspace[2][:] = 0
+            self._workspace[3][:] = 0
+            self._stamp = 0
+        self._stamp += 1
+        best, parent, seen, closed = self._workspace
+        # Imported here: numba loads only in the process that searches (the planner's), not in every importer.
+        from gcs.planning.astar_compiled import astar_kernel
+
+        flat_path, cost, expansions = astar_kernel(
+            self._mask, self._cost, self._offsets, self._lengths, self._strides[0], self._strides[1], s, g,
+            max_expansions, blocked_flat, float(self.resolution_m), best, parent, seen, closed, self._stamp,
+        )  # fmt: skip
+        if flat_path.size == 0:
+            return None, math.inf, int(expansions)
+        i, rest = np.divmod(flat_path, self._strides[0])
+        j, k = np.divmod(rest, self._strides[1])
+        cells = np.stack([i, j, k], axis=1) - 1
+        return [(int(a), int(b), int(c)) for a, b, c in cells.tolist()], float(cost), int(expansions)
+
+    def reference_search(
+        self,
+        start: tuple[int, int, int],
+        goal: tuple[int, int, int],
+        *,
+        max_expansions: int = 200_000,
+        blocked: set[int] | frozenset[int] = frozenset(),
+    ) -> tuple[list[tuple[int, int, int]] | None, float, int]:
+        """The same search in plain Python (heapq): the reference `search` is tested against.
+
+        Args and returns as `search` (`blocked` a set of flat padded indices).
         """
         if not (self.free[start] and self.free[goal]):
             return None, math.inf, 0
@@ -138,8 +194,8 @@ class SearchGrid:
         res = self.resolution_m
         # Goal coordinates in the padded grid; the heuristic is inlined below for speed.
         gi, gj, gk = goal[0] + 1, goal[1] + 1, goal[2] + 1
-        cost, mask, moves_of = self._cost, self._mask, self._moves_of
-        ci, cj, ck = self._coordinates
+        mask, cost, (ci, cj, ck) = self._python_tables
+        moves_of = self._moves_of
         c3, c2 = (_SQRT3 - _SQRT2) * res, (_SQRT2 - 1.0) * res
         h0 = octile_distance(start, goal) * res
         size = len(cost)

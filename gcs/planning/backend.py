@@ -19,11 +19,13 @@ stops the agent and retries).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from gcs.planning.corridor import Corridor
+from gcs.planning.grid import PlanningGrid
 from gcs.planning.trajectory import Polynomial, evaluate, minimum_jerk_from_state, trapezoid_durations
 from gcs.virtual_world.world import World
 
@@ -33,6 +35,10 @@ _STRETCH_MARGIN = 1.05
 """Extra stretch on top of the ratio that the limit violation asks for [-]."""
 _MIN_DURATION_S = 0.05
 """Shortest segment duration [s] (keeps the linear system well conditioned)."""
+_HALF_CELL_DIAGONAL = 0.5 * math.sqrt(3.0)
+"""Farthest a point is from its nearest cell centre [cells]."""
+_BOUND_SLACK_M = 1e-9
+"""Rounding allowance of the clearance lower bound [m]."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -60,6 +66,29 @@ def _segment_of(knots: np.ndarray, t: np.ndarray) -> np.ndarray:
     return np.clip(np.searchsorted(knots, t, side="right") - 1, 0, knots.shape[0] - 2)
 
 
+def clear_of_obstacles(
+    points: np.ndarray, min_clearance_m: float, world: World, grid: PlanningGrid | None
+) -> np.ndarray:
+    """Points (S, 3) [m] at least `min_clearance_m` [m] from every obstacle (exact) -> bool (S,).
+
+    With a grid, the exact distance is computed only where the grid cannot vouch for the
+    point: the signed distance is 1-Lipschitz, so it is at least the clearance of the
+    nearest cell centre minus half a cell diagonal. The answer is the same as without.
+    """
+    if grid is None:
+        return world.distance(points) >= min_clearance_m
+    index = np.rint((points - grid.origin_m) / grid.resolution_m).astype(np.int64)
+    inside = np.all((index >= 0) & (index < np.array(grid.shape)), axis=1)
+    bound = np.full(points.shape[0], -np.inf)
+    cells = index[inside]
+    bound[inside] = grid.clearance_m[cells[:, 0], cells[:, 1], cells[:, 2]]
+    clear = bound - _HALF_CELL_DIAGONAL * grid.resolution_m - _BOUND_SLACK_M >= min_clearance_m
+    if not np.all(clear):
+        unsure = ~clear
+        clear[unsure] = world.distance(points[unsure]) >= min_clearance_m
+    return clear
+
+
 def fit_in_corridor(
     corridor: Corridor,
     start_velocity: np.ndarray,
@@ -70,6 +99,7 @@ def fit_in_corridor(
     *,
     skip_corridor_until_s: float = 0.0,
     skip_corridor_last_s: float = 0.0,
+    grid: PlanningGrid | None = None,
 ) -> Polynomial | None:
     """A trajectory from corridor.waypoints_m[0] (moving) to the last waypoint (at rest), or None.
 
@@ -83,6 +113,7 @@ def fit_in_corridor(
             the corridor (the agent starts inside an inflated zone and leaves it).
         skip_corridor_last_s: the same for the final seconds (a goal inside the inflated zone but
             clear of the obstacle by the agent radius). The exact clearance check always applies.
+        grid: the planning grid, to skip exact distances where its clearance field suffices (same result).
     """
     waypoints = corridor.waypoints_m.copy()
     box_of_segment = np.arange(waypoints.shape[0] - 1)
@@ -100,9 +131,11 @@ def fit_in_corridor(
         segment = _segment_of(knots, t)
         boxes = corridor.boxes_m[box_of_segment[segment]]
         inside = np.all((p >= boxes[:, 0] - 1e-9) & (p <= boxes[:, 1] + 1e-9), axis=1)
-        inside |= corridor.contains(p)
+        outside = ~inside
+        if np.any(outside):  # a sample may also lie in a neighbouring piece's box
+            inside[outside] = corridor.contains(p[outside])
         inside |= (t - start_time_s < skip_corridor_until_s) | (knots[-1] - t < skip_corridor_last_s)
-        inside &= world.distance(p) >= limits.min_clearance_m
+        inside &= clear_of_obstacles(p, limits.min_clearance_m, world, grid)
         if not np.all(inside):
             bad = np.unique(segment[~inside])
             midpoints = 0.5 * (waypoints[bad] + waypoints[bad + 1])

@@ -9,6 +9,9 @@ the new layer is free and the box stays within `max_growth_m` of its seed (the "
 boxes around the path" corridor of Gestelt, in the spirit of Liu et al. 2017 safe flight
 corridors). Free-ness of a box is one lookup in a 3-D prefix-sum table. Consecutive boxes
 share the waypoint between them, so the corridor is connected.
+
+The shortcut and the box growth run compiled (`gcs.planning.corridor_compiled`); the Python
+versions here (`reference_shortcut`, `reference_grow_box`) are the references they are tested against.
 """
 
 from __future__ import annotations
@@ -62,6 +65,15 @@ def _box_free(table: np.ndarray, low: np.ndarray, high: np.ndarray) -> bool:
 
 def shortcut(grid: PlanningGrid, cells: np.ndarray) -> list[int]:
     """Indices into `cells` (P, 3) of the greedy line-of-sight shortcut, first and last included."""
+    from gcs.planning.corridor_compiled import shortcut_kernel  # numba loads only where planning runs
+
+    centres = np.ascontiguousarray(grid.centre_of(cells), dtype=float)
+    origin = np.asarray(grid.origin_m, dtype=float)
+    return [int(v) for v in shortcut_kernel(grid.free, origin, float(grid.resolution_m), centres)]
+
+
+def reference_shortcut(grid: PlanningGrid, cells: np.ndarray) -> list[int]:
+    """`shortcut` in plain Python (the reference of the compiled kernel)."""
     centres = grid.centre_of(cells)
     keep = [0]
     anchor = 0
@@ -96,6 +108,19 @@ def _seeded_pieces(table: np.ndarray, cells: np.ndarray, keep: list[int]) -> lis
 def grow_box(table: np.ndarray, low: np.ndarray, high: np.ndarray, limit_low: np.ndarray,
              limit_high: np.ndarray) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
     """Grow the free cell box [low, high] face by face inside [limit_low, limit_high] (inclusive cells)."""
+    from gcs.planning.corridor_compiled import grow_box_kernel
+
+    def cells(v: np.ndarray) -> np.ndarray:
+        return np.asarray(v, dtype=np.int64)
+
+    grown: tuple[np.ndarray, np.ndarray] = grow_box_kernel(table, cells(low), cells(high), cells(limit_low),
+                                                           cells(limit_high))  # fmt: skip
+    return grown
+
+
+def reference_grow_box(table: np.ndarray, low: np.ndarray, high: np.ndarray, limit_low: np.ndarray,
+                       limit_high: np.ndarray) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+    """`grow_box` in plain Python (the reference of the compiled kernel)."""
     low, high = low.copy(), high.copy()
     growing = [True] * len(_FACES)
     while any(growing):

@@ -104,6 +104,12 @@ class PipelinePlanner(Planner):
         self._time_s = 0.0
         self.replan_durations_s: list[float] = []
         """Wall-clock time of every single-agent replan [s] (for benchmarks)."""
+        # Compile A* (or load it from numba's disk cache) now, in the process that owns the planner,
+        # so the first replan in a loop does not pay for it. Imported here so that only that process loads numba.
+        from gcs.planning.astar_compiled import warm_up
+
+        self.compile_s = warm_up()
+        """Time the A* warm-up took at construction [s] (JIT compile, or loading the cached code)."""
 
     # -- grid and limits ------------------------------------------------------------------------------
     def _ensure_search(self, radius: np.ndarray) -> AgentSearch:
@@ -200,7 +206,9 @@ class PipelinePlanner(Planner):
         for factor in factors[1:]:
             if hit.size == 0 or outcome.corridor is None:
                 break
-            retimed = fit_in_corridor(outcome.corridor, v, a, inputs.time_s, self._limits(radius, factor), self.world)
+            retimed = fit_in_corridor(
+                outcome.corridor, v, a, inputs.time_s, self._limits(radius, factor), self.world, grid=search.grid
+            )
             if retimed is not None:
                 candidate, slowed = retimed, True
                 hit, when = self._candidate_conflicts(agent, candidate, inputs, stationary)

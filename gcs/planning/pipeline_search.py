@@ -144,6 +144,7 @@ class AgentSearch:
             self.world,
             skip_corridor_until_s=skip_s,
             skip_corridor_last_s=skip_last_s,
+            grid=grid,
         )
         if polynomial is None:
             return SearchOutcome(None, PlanStatus.TRACKING, "no trajectory fits the corridor", corridor, cells)

@@ -15,11 +15,16 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.linalg import solve_banded
 
 from gcs.control.references.polynomial import COEFFICIENTS, CONTINUOUS_DERIVATIVES, monomial_row
 from gcs.types import TrajectorySample
 
 _ROWS = {(u, n): monomial_row(u, n) for u in (0.0, 1.0) for n in range(CONTINUOUS_DERIVATIVES + 1)}
+
+
+_BAND = 2 * COEFFICIENTS - 5
+"""Half-bandwidth of the path-ordered minimum-jerk system [rows] (7: continuity rows reach one segment back)."""
 
 
 def minimum_jerk_from_state(
@@ -32,32 +37,41 @@ def minimum_jerk_from_state(
         durations_s: segment durations T_i > 0 [s] (M,).
         start_velocity: [m/s] (3,) at the first waypoint.
         start_acceleration: [m/s^2] (3,) at the first waypoint. The end is at rest.
+
+    The constraint rows are ordered along the path (start derivatives; per segment its two
+    positions, then the four continuity rows to the next; end derivatives), so the (6M, 6M)
+    system is banded (half-bandwidth `_BAND`) and is built and solved as such: O(M) instead
+    of the O(M^3) dense solve, which dominated replans with long paths.
     """
     segments = durations_s.shape[0]
     size = COEFFICIENTS * segments
-    A = np.zeros((size, size))
+    banded = np.zeros((2 * _BAND + 1, size))
     b = np.zeros((size, 3))
-    row = 0
-    for i in range(segments):
-        block = slice(COEFFICIENTS * i, COEFFICIENTS * (i + 1))
-        A[row, block], b[row] = _ROWS[0.0, 0], waypoints[i]
-        A[row + 1, block], b[row + 1] = _ROWS[1.0, 0], waypoints[i + 1]
-        row += 2
-    first, last = slice(0, COEFFICIENTS), slice(size - COEFFICIENTS, size)
+    k = np.arange(COEFFICIENTS)
+
+    def put(rows: np.ndarray, first_columns: np.ndarray, values: np.ndarray) -> None:
+        """A[rows[r], first_columns[r] + k] = values[r, k] in LAPACK band storage."""
+        columns = first_columns[:, None] + k[None, :]
+        banded[_BAND + rows[:, None] - columns, columns] = values
+
+    segment = np.arange(segments)
+    block = COEFFICIENTS * segment
+    position_rows = 2 + COEFFICIENTS * segment
+    put(position_rows, block, np.broadcast_to(_ROWS[0.0, 0], (segments, COEFFICIENTS)))
+    put(position_rows + 1, block, np.broadcast_to(_ROWS[1.0, 0], (segments, COEFFICIENTS)))
+    b[position_rows], b[position_rows + 1] = waypoints[:-1], waypoints[1:]
+    inner = segment[:-1]
+    for n in range(1, CONTINUOUS_DERIVATIVES + 1):
+        rows = 3 + n + COEFFICIENTS * inner
+        put(rows, block[:-1], _ROWS[1.0, n][None, :] / durations_s[:-1, None] ** n)
+        put(rows, block[1:], -_ROWS[0.0, n][None, :] / durations_s[1:, None] ** n)
     T0, TM = durations_s[0], durations_s[-1]
-    A[row, first], b[row] = _ROWS[0.0, 1] / T0, start_velocity
-    A[row + 1, first], b[row + 1] = _ROWS[0.0, 2] / T0**2, start_acceleration
-    A[row + 2, last] = _ROWS[1.0, 1] / TM
-    A[row + 3, last] = _ROWS[1.0, 2] / TM**2
-    row += 4
-    for i in range(segments - 1):
-        left = slice(COEFFICIENTS * i, COEFFICIENTS * (i + 1))
-        right = slice(COEFFICIENTS * (i + 1), COEFFICIENTS * (i + 2))
-        for n in range(1, CONTINUOUS_DERIVATIVES + 1):
-            A[row, left] = _ROWS[1.0, n] / durations_s[i] ** n
-            A[row, right] = -_ROWS[0.0, n] / durations_s[i + 1] ** n
-            row += 1
-    return np.linalg.solve(A, b).reshape(segments, COEFFICIENTS, 3)
+    put(np.array([0, 1]), np.array([0, 0]), np.stack([_ROWS[0.0, 1] / T0, _ROWS[0.0, 2] / T0**2]))
+    b[0], b[1] = start_velocity, start_acceleration
+    last = np.full(2, size - COEFFICIENTS)
+    put(np.array([size - 2, size - 1]), last, np.stack([_ROWS[1.0, 1] / TM, _ROWS[1.0, 2] / TM**2]))
+    solution = solve_banded((_BAND, _BAND), banded, b, check_finite=False)
+    return solution.reshape(segments, COEFFICIENTS, 3)
 
 
 def trapezoid_durations(lengths_m: np.ndarray, max_speed_m_s: float, max_acceleration_m_s2: float) -> np.ndarray:

@@ -1,4 +1,4 @@
-"""A* against brute-force Dijkstra on small grids; corridor containment of the shortcut path."""
+"""A* (compiled and Python reference) against brute-force Dijkstra and each other; corridor containment."""
 
 from __future__ import annotations
 
@@ -10,8 +10,9 @@ from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
 from gcs.planning.astar import SearchGrid
-from gcs.planning.corridor import build_corridor
+from gcs.planning.corridor import build_corridor, grow_box, reference_grow_box, reference_shortcut, shortcut
 from gcs.planning.grid import NEIGHBOUR_OFFSETS, PlanningGrid
+from gcs.planning.trajectory import evaluate, minimum_jerk_from_state
 from gcs.virtual_world.world_file import load_world
 
 pytestmark = pytest.mark.unit
@@ -45,8 +46,9 @@ def _dijkstra_cost(free: np.ndarray, cost: np.ndarray, start: tuple, goal: tuple
     return float(distances[index[goal]])
 
 
+@pytest.mark.parametrize("method", ["search", "reference_search"])
 @pytest.mark.parametrize("seed", range(12))
-def test_astar_cost_matches_dijkstra(seed):
+def test_astar_cost_matches_dijkstra(seed, method):
     rng = np.random.default_rng(seed)
     shape = (7, 6, 3) if seed % 2 else (9, 9, 1)
     free = rng.random(shape) > 0.3
@@ -54,7 +56,7 @@ def test_astar_cost_matches_dijkstra(seed):
     cells = np.argwhere(free)
     start, goal = (tuple(int(v) for v in cells[i]) for i in rng.choice(len(cells), 2, replace=False))
     grid = SearchGrid(free, 0.5, cost)
-    path, path_cost, _ = grid.search(start, goal)
+    path, path_cost, _ = getattr(grid, method)(start, goal)
     expected = _dijkstra_cost(free, cost, start, goal, 0.5)
     if np.isinf(expected):
         assert path is None
@@ -71,16 +73,41 @@ def test_astar_cost_matches_dijkstra(seed):
     assert recomputed == pytest.approx(path_cost, rel=1e-9)
 
 
-def test_astar_reports_unreachable_and_blocked():
+@pytest.mark.parametrize("method", ["search", "reference_search"])
+def test_astar_reports_unreachable_and_blocked(method):
     free = np.ones((6, 6, 1), dtype=bool)
     free[3, :, 0] = False  # a wall across the grid
     grid = SearchGrid(free, 1.0)
-    path, cost, _ = grid.search((0, 0, 0), (5, 5, 0))
+    path, cost, _ = getattr(grid, method)((0, 0, 0), (5, 5, 0))
     assert path is None and np.isinf(cost)
     open_grid = SearchGrid(np.ones((5, 5, 1), dtype=bool), 1.0)
     blocked = {open_grid.flat((2, y, 0)) for y in range(5)}
-    assert open_grid.search((0, 2, 0), (4, 2, 0), blocked=blocked)[0] is None
-    assert open_grid.search((0, 2, 0), (4, 2, 0))[0] is not None
+    search = getattr(open_grid, method)
+    assert search((0, 2, 0), (4, 2, 0), blocked=blocked)[0] is None
+    assert search((0, 2, 0), (4, 2, 0))[0] is not None
+    assert search((0, 2, 0), (4, 2, 0), blocked={open_grid.flat((4, 2, 0))})[0] is None  # a blocked goal
+    assert search((0, 2, 0), (4, 2, 0), max_expansions=2)[0] is None  # budget exhausted
+
+
+def test_compiled_astar_equals_reference_on_random_grids():
+    """Same path cost, path and expansions (ties broken alike), with blocked cells and cost factors;
+    repeated searches on one grid also check that the stamped workspaces need no clearing."""
+    rng = np.random.default_rng(7)
+    for trial in range(60):
+        shape = tuple(int(v) for v in rng.integers(3, 24, 3))
+        free = rng.random(shape) > rng.uniform(0.1, 0.5)
+        if free.sum() < 2:
+            continue
+        cost = 1.0 + rng.random(shape) * (trial % 3)
+        grid = SearchGrid(free, float(rng.uniform(0.1, 1.0)), cost)
+        cells = np.argwhere(free)
+        for _ in range(3):
+            start, goal = (tuple(int(v) for v in cells[i]) for i in rng.choice(len(cells), 2, replace=False))
+            blocked = set(rng.choice(free.size, int(rng.integers(0, 30))).tolist())
+            compiled = grid.search(start, goal, blocked=blocked)
+            reference = grid.reference_search(start, goal, blocked=blocked)
+            assert compiled[1] == pytest.approx(reference[1], rel=1e-12)
+            assert compiled == reference
 
 
 def test_corridor_contains_the_path_and_is_free():
@@ -105,3 +132,46 @@ def test_corridor_contains_the_path_and_is_free():
         assert np.all(grid.free[low[0] : high[0] + 1, low[1] : high[1] + 1, low[2] : high[2] + 1])
     inside = np.linspace(boxes[:, 0], boxes[:, 1], 7).reshape(-1, 3)
     assert np.min(world.distance(inside)) >= 0.35 - np.sqrt(3) / 2 * 0.2 - 1e-9
+
+
+def test_compiled_corridor_kernels_equal_their_references():
+    world = load_world("forest")
+    grid = PlanningGrid.build(world, resolution_m=0.2, inflation_m=0.35, min_altitude_m=0.3)
+    search, table = SearchGrid(grid.free, grid.resolution_m), grid.summed_occupancy()
+    rng = np.random.default_rng(3)
+    free_cells = np.argwhere(grid.free)
+    upper = np.array(grid.shape) - 1
+    for _ in range(8):
+        start, goal = (tuple(int(v) for v in free_cells[i]) for i in rng.choice(len(free_cells), 2, replace=False))
+        path, _, _ = search.search(start, goal)
+        if path is None:
+            continue
+        cells = np.array(path)
+        keep = shortcut(grid, cells)
+        assert keep == reference_shortcut(grid, cells)
+        for a, b in itertools.pairwise(keep):
+            low, high = np.minimum(cells[a], cells[b]), np.maximum(cells[a], cells[b])
+            limits = (np.maximum(low - 5, 0), np.minimum(high + 5, upper))
+            for got, expected in zip(grow_box(table, low, high, *limits), reference_grow_box(table, low, high, *limits),
+                                     strict=True):  # fmt: skip
+                np.testing.assert_array_equal(got, expected)
+
+
+def test_banded_minimum_jerk_solves_the_constraints():
+    rng = np.random.default_rng(5)
+    for segments in (1, 2, 7, 60):
+        waypoints = rng.normal(size=(segments + 1, 3)) * 5.0
+        durations = rng.uniform(0.05, 3.0, segments)
+        velocity, acceleration = rng.normal(size=3), rng.normal(size=3)
+        coefficients = minimum_jerk_from_state(waypoints, durations, velocity, acceleration)
+        knots = np.concatenate([[0.0], np.cumsum(durations)])
+        p, v, a, _ = (x[:, 0] for x in evaluate(coefficients[None], knots[None], knots))
+        np.testing.assert_allclose(p, waypoints, atol=1e-8)
+        np.testing.assert_allclose(v[0], velocity, atol=1e-8)
+        np.testing.assert_allclose(a[0], acceleration, atol=1e-8)
+        np.testing.assert_allclose(v[-1], 0.0, atol=1e-8)
+        # C^4 at interior knots: derivatives from both sides agree.
+        before, after = knots[1:-1] - 1e-7, knots[1:-1] + 1e-7
+        for left, right in zip(evaluate(coefficients[None], knots[None], before)[1:],
+                               evaluate(coefficients[None], knots[None], after)[1:], strict=True):  # fmt: skip
+            np.testing.assert_allclose(left, right, atol=1e-3 * max(1.0, float(np.abs(left).max(initial=0.0))))
