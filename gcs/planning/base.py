@@ -94,3 +94,25 @@ class Planner(ABC):
     def preview(self, agent: int, horizon_s: float = 5.0, points: int = 50) -> np.ndarray:
         """The planned path of one agent from now on, (points, 3) [m], for drawing. Default: none."""
         return np.zeros((0, 3))
+
+    def sample_times(self, times_s: np.ndarray) -> TrajectorySample:
+        """References of all agents at several times (T,) [s]: arrays (T, N, 3) and (T, N). Default: `sample` each."""
+        samples = [self.sample(float(t)) for t in np.asarray(times_s, dtype=float)]
+        return TrajectorySample(
+            position=np.stack([s.position for s in samples]),
+            velocity=np.stack([s.velocity for s in samples]),
+            acceleration=np.stack([s.acceleration for s in samples]),
+            yaw=np.stack([np.broadcast_to(s.yaw, s.position.shape[:-1]) for s in samples]),
+            yaw_rate=np.stack([np.broadcast_to(s.yaw_rate, s.position.shape[:-1]) for s in samples]),
+        )
+
+    def previews(self, count: int, horizon_s: float = 5.0, points: int = 50) -> tuple[np.ndarray, ...]:
+        """`preview` of agents 0..count-1. Default: one call per agent."""
+        return tuple(self.preview(agent, horizon_s, points) for agent in range(count))
+
+    def set_update_budget(self, budget_s: float | None) -> None:
+        """Ask `update` to take about at most `budget_s` [s] of wall time (None: no bound).
+
+        Planners whose update is cheap ignore it (the default); `pipeline` spreads replans over updates.
+        """
+        return

@@ -17,6 +17,16 @@ search), else the agent brakes to a stop and retries at the next update.
 
 Unreachable goals give NO_PATH with a hold (never a straight line through an obstacle);
 goals inside an obstacle or outside the geofence give REJECTED with the reason.
+
+Bounded work per update (`set_update_budget`, used by the server's planner process): the
+agents that need a replan are taken most urgent first — a conflict ahead on the current
+trajectory (invalid path), then a new goal, then strayed from the reference, then retries
+(after NO_PATH, a stop or a slowed plan) — and, within a class, the longest waiting first.
+A replan starts only while the update's elapsed wall time plus the recent mean replan time
+fits the budget (the first always runs, so every update makes progress); the others keep
+their current trajectory and are queued for the next update with their urgency. Agents
+whose plan is still valid are not replanned. Without a budget (the default, and in the
+headless scenario runner, which must be deterministic) every agent that needs it is replanned.
 """
 
 from __future__ import annotations
@@ -39,6 +49,11 @@ from gcs.virtual_world.world import World
 
 _GOAL_CHANGE_M = 1e-6
 """Goal moves smaller than this [m] are not a new goal."""
+_URGENCY_CONFLICT, _URGENCY_NEW_GOAL, _URGENCY_STRAYED, _URGENCY_RETRY, _NOT_NEEDED = range(5)
+"""Replan urgency classes, most urgent first (see the module doc)."""
+_REPLAN_ESTIMATE_WEIGHT = 0.2
+"""Weight of the newest replan in the running mean replan time used by the budget [-]."""
+_QUEUED = "queued for replanning (planning budget)"
 
 
 class PipelineConfig(PlannerConfig):
@@ -104,6 +119,13 @@ class PipelinePlanner(Planner):
         self._time_s = 0.0
         self.replan_durations_s: list[float] = []
         """Wall-clock time of every single-agent replan [s] (for benchmarks)."""
+        self.update_budget_s: float | None = None
+        """Wall-time budget of one update [s] (None: replan every agent that needs it)."""
+        self._queued = np.full(count, _NOT_NEEDED, dtype=np.int64)
+        self._waiting_since_s = np.full(count, np.inf)
+        self._replan_estimate_s = 0.0
+        self.deferred_replans = 0
+        """Replans postponed to a later update by the budget (for the health report and tests)."""
         # Compile A* (or load it from numba's disk cache) now, in the process that owns the planner,
         # so the first replan in a loop does not pay for it. Imported here so that only that process loads numba.
         from gcs.planning.astar_compiled import warm_up
@@ -155,8 +177,9 @@ class PipelinePlanner(Planner):
         assert self._bank is not None
         times = self._horizon(inputs.time_s)
         positions = planned[None] if times.size == 0 else self._bank.positions(times)  # (T, N, 3)
-        gap = np.linalg.norm(positions[:, :, None, :] - positions[:, None, :, :], axis=-1)
-        limit = inputs.radius[:, None] + inputs.radius[None, :] + self.config.inter_agent_margin_m
+        difference = positions[:, :, None, :] - positions[:, None, :, :]
+        gap = np.einsum("tijk,tijk->tij", difference, difference)  # squared distances [m^2], (T, N, N)
+        limit = np.square(inputs.radius[:, None] + inputs.radius[None, :] + self.config.inter_agent_margin_m)
         already_close = gap[0] < limit
         index = np.arange(self.count)
         yields = (index[None, :] < index[:, None]) | stationary[None, :]
@@ -190,10 +213,10 @@ class PipelinePlanner(Planner):
         others = np.flatnonzero(stationary & (np.arange(self.count) != agent))
         keep_out = radius + inputs.radius[others] + self.config.inter_agent_margin_m if others.size else np.zeros(0)
         blocked: set[int] = set()
-        for j, r in zip(others, keep_out, strict=True):
-            # An agent already inside the keep-out of a holding one is let out (not walled in).
-            if np.linalg.norm(inputs.position[j] - p) > r + search.grid.resolution_m:
-                blocked |= search.blocked_cells(inputs.position[j][None], float(r))
+        # An agent already inside the keep-out of a holding one is let out (not walled in).
+        walls = np.linalg.norm(inputs.position[others] - p, axis=1) > keep_out + search.grid.resolution_m
+        for r in np.unique(keep_out[walls]):  # one call per distinct keep-out radius (usually one)
+            blocked |= search.blocked_cells(inputs.position[others[walls & (keep_out == r)]], float(r))
         goal = self._goal[agent]
         factors = (self.config.time_factor, *(self.config.time_factor * f for f in self.config.retime_factors))
         outcome = search.plan(p, v, a, inputs.time_s, goal, self._limits(radius, factors[0]), blocked)
@@ -256,8 +279,15 @@ class PipelinePlanner(Planner):
         self._retry_at_s[agent] = np.inf
 
     # -- the Planner interface ------------------------------------------------------------------------
+    def set_update_budget(self, budget_s: float | None) -> None:
+        """Bound the wall time of one update to about `budget_s` [s] (None: no bound); see the module doc."""
+        if budget_s is not None and not budget_s > 0.0:
+            raise ValueError(f"the update budget must be > 0 s (or None), got {budget_s}")
+        self.update_budget_s = budget_s
+
     def update(self, inputs: PlanningInput) -> PlanUpdate:
         """Validate new goals, detect invalidated trajectories and replan those agents (see module doc)."""
+        update_began = time.perf_counter()
         if inputs.count != self.count:
             raise ValueError(f"planner built for {self.count} agents, got inputs for {inputs.count}")
         t = float(inputs.time_s)
@@ -273,6 +303,7 @@ class PipelinePlanner(Planner):
         end_time = bank.end_time_s()
         replanned = np.zeros(self.count, dtype=bool)
         need = np.zeros(self.count, dtype=bool)
+        urgency = np.full(self.count, _NOT_NEEDED, dtype=np.int64)
         stray = np.linalg.norm(inputs.position - reference.position, axis=1) > self.config.stray_threshold_m
         for i in range(self.count):
             goal = np.asarray(inputs.goal[i], dtype=float)
@@ -294,15 +325,17 @@ class PipelinePlanner(Planner):
                     self._retry_at_s[i] = np.inf
                     replanned[i] = True
                 else:
-                    need[i] = True
+                    need[i], urgency[i] = True, _URGENCY_NEW_GOAL
                 continue
             status = self._status[i]
             if status == PlanStatus.REJECTED:
                 continue
             if np.isfinite(self._retry_at_s[i]):
                 need[i] = t >= self._retry_at_s[i]
+                urgency[i] = _URGENCY_RETRY
             elif status == PlanStatus.TRACKING:
                 need[i] = bool(stray[i]) or t >= self._speedup_at_s[i]
+                urgency[i] = _URGENCY_STRAYED if stray[i] else _URGENCY_RETRY
                 close = np.linalg.norm(inputs.position[i] - goal) <= self.config.goal_tolerance_m
                 if not need[i] and t >= end_time[i] and close:
                     self._status[i] = PlanStatus.REACHED
@@ -313,14 +346,45 @@ class PipelinePlanner(Planner):
             | np.isfinite(self._retry_at_s)
         )
         moving = controlled & (self._status == PlanStatus.TRACKING) & ~np.isfinite(self._retry_at_s)
-        need |= moving & np.any(self._conflicts(inputs, stationary, reference.position), axis=1)
-        for agent in np.flatnonzero(need).tolist():
+        conflict = moving & np.any(self._conflicts(inputs, stationary, reference.position), axis=1)
+        need |= conflict
+        urgency[conflict] = _URGENCY_CONFLICT
+        # Queued from earlier updates (still controlled, with the same goal): keep the more urgent class.
+        has_goal = np.all(np.isfinite(self._goal), axis=1)
+        queued = (self._queued < _NOT_NEEDED) & controlled & has_goal & ~replanned
+        queued &= self._status != PlanStatus.REJECTED
+        need |= queued
+        urgency = np.where(queued, np.minimum(urgency, self._queued), np.where(need, urgency, _NOT_NEEDED))
+        self._waiting_since_s = np.where(need, np.minimum(self._waiting_since_s, t), np.inf)
+        order = np.flatnonzero(need)
+        order = order[np.lexsort((self._waiting_since_s[order], urgency[order]))]
+        budget = self.update_budget_s
+        self._queued[:] = _NOT_NEEDED
+        for rank, agent in enumerate(order.tolist()):
+            elapsed = time.perf_counter() - update_began
+            if budget is not None and rank > 0 and elapsed + self._replan_estimate_s > budget:
+                self._defer(order[rank:], urgency)
+                break
             began = time.perf_counter()
             self._plan_agent(agent, inputs, self._start(agent, reference, inputs, bool(stray[agent])), stationary)
-            self.replan_durations_s.append(time.perf_counter() - began)
+            took = time.perf_counter() - began
+            self.replan_durations_s.append(took)
+            weight = _REPLAN_ESTIMATE_WEIGHT if self._replan_estimate_s > 0.0 else 1.0
+            self._replan_estimate_s += weight * (took - self._replan_estimate_s)
+            self._waiting_since_s[agent] = np.inf
             replanned[agent] = True
             stationary[agent] = self._status[agent] != PlanStatus.TRACKING or np.isfinite(self._retry_at_s[agent])
         return PlanUpdate(status=self._status.copy(), messages=tuple(self._messages), replanned=replanned)
+
+    def _defer(self, agents: np.ndarray, urgency: np.ndarray) -> None:
+        """Queue agents for the next update; they keep their trajectory (a REACHED one is no longer reached)."""
+        self._queued[agents] = urgency[agents]
+        self.deferred_replans += int(agents.size)
+        for agent in agents.tolist():
+            if self._status[agent] == PlanStatus.REACHED:
+                self._status[agent] = PlanStatus.IDLE
+            if not self._messages[agent]:
+                self._messages[agent] = _QUEUED
 
     @staticmethod
     def _start(agent: int, reference: TrajectorySample, inputs: PlanningInput, strayed: bool) -> list[np.ndarray]:
@@ -334,6 +398,19 @@ class PipelinePlanner(Planner):
         if self._bank is None:
             raise RuntimeError("call update() before sample(): the planner has not seen the agents yet")
         return self._bank.sample(time_s)
+
+    def sample_times(self, times_s: np.ndarray) -> TrajectorySample:
+        """References of all agents at times (T,) [s], arrays (T, N, ...), one vectorized evaluation."""
+        if self._bank is None:
+            raise RuntimeError("call update() before sample(): the planner has not seen the agents yet")
+        return self._bank.sample_times(times_s)
+
+    def previews(self, count: int, horizon_s: float = 5.0, points: int = 50) -> tuple[np.ndarray, ...]:
+        """Planned positions (points, 3) [m] of agents 0..count-1 from the last update on, one evaluation."""
+        if self._bank is None:
+            return tuple(np.zeros((0, 3)) for _ in range(count))
+        positions = self._bank.positions(self._time_s + np.linspace(0.0, horizon_s, points))
+        return tuple(positions[:, agent] for agent in range(count))
 
     def preview(self, agent: int, horizon_s: float = 5.0, points: int = 50) -> np.ndarray:
         """Planned positions (points, 3) [m] of one agent from the last update on."""

@@ -190,6 +190,13 @@ class TrajectoryBank:
         p, v, a, j = (x[0] for x in evaluate(self._coefficients, self._knots, np.array([time_s])))
         return TrajectorySample(position=p, velocity=v, acceleration=a, yaw=self.yaw.copy(), jerk=j)
 
+    def sample_times(self, t: np.ndarray) -> TrajectorySample:
+        """References of all agents at times t (T,) [s], arrays (T, N, 3) and (T, N), one evaluation."""
+        t = np.asarray(t, dtype=float)
+        p, v, a, j = evaluate(self._coefficients, self._knots, t)
+        yaw = np.broadcast_to(self.yaw, (t.shape[0], self.count)).copy()
+        return TrajectorySample(position=p, velocity=v, acceleration=a, yaw=yaw, jerk=j)
+
     def polynomial(self, agent: int) -> Polynomial:
         m = int(np.sum(np.isfinite(self._knots[agent]))) - 1
         return Polynomial(self._coefficients[agent, :m].copy(), self._knots[agent, : m + 1].copy())

@@ -30,6 +30,9 @@ from gcs.types import TrajectorySample
 PlannerMaker = Callable[[], Planner]
 PLANNER_NICENESS = 10
 """Added niceness of the planner process (lower CPU priority than the server's loops)."""
+UPDATE_BUDGET_S = 0.06
+"""Wall-time budget of one planner update in the process runner [s]: 60 % of the 10 Hz planning
+period, the rest left for tabulating the references and the pipe (`Planner.set_update_budget`)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -68,16 +71,17 @@ class PlanTable:
 
 
 def tabulate(planner: Planner, t0_s: float, dt_s: float, steps: int, count: int) -> PlanTable:
-    samples = [planner.sample(t0_s + k * dt_s) for k in range(steps)]
+    """The planner's references at t0 + k dt (k < steps) and its previews, each in one vectorized call."""
+    samples = planner.sample_times(t0_s + dt_s * np.arange(steps))
     return PlanTable(
         t0_s=t0_s,
         dt_s=dt_s,
-        position=np.stack([s.position for s in samples]),
-        velocity=np.stack([s.velocity for s in samples]),
-        acceleration=np.stack([s.acceleration for s in samples]),
-        yaw=np.stack([np.broadcast_to(s.yaw, (count,)) for s in samples]),
-        yaw_rate=np.stack([np.broadcast_to(s.yaw_rate, (count,)) for s in samples]),
-        previews=tuple(planner.preview(agent) for agent in range(count)),
+        position=samples.position,
+        velocity=samples.velocity,
+        acceleration=samples.acceleration,
+        yaw=np.broadcast_to(samples.yaw, (steps, count)).copy(),
+        yaw_rate=np.broadcast_to(samples.yaw_rate, (steps, count)).copy(),
+        previews=planner.previews(count),
     )
 
 
@@ -116,13 +120,19 @@ class InlinePlannerRunner:
         """Nothing to release."""
 
 
-def _worker(connection: multiprocessing.connection.Connection, make: PlannerMaker, horizon: tuple[float, int]) -> None:
+def _worker(
+    connection: multiprocessing.connection.Connection,
+    make: PlannerMaker,
+    horizon: tuple[float, int],
+    budget_s: float | None = UPDATE_BUDGET_S,
+) -> None:
     # Ctrl-C reaches the whole process group; the server shuts this process down itself.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     # Planning yields the CPU to the server's physics and control loops when they compete for it.
     with contextlib.suppress(OSError):
         os.nice(PLANNER_NICENESS)
-    planner = make()
+    planner = make()  # compiles or loads the planner's kernels here, before "ready"
+    planner.set_update_budget(budget_s)
     dt_s, steps = horizon
     connection.send(("ready", None))
     while True:
@@ -150,16 +160,24 @@ class ProcessPlannerRunner:
         control_dt_s: spacing of the sampled references [s].
         horizon_s: how far ahead each update is sampled [s]; beyond it agents hold the last sample.
         start_timeout_s: how long to wait for the child to build its planner.
+        update_budget_s: wall-time budget of one update [s] (None: unbounded); an update that
+            finishes within the planning period is never skipped by the station.
     """
 
     def __init__(
-        self, make: PlannerMaker, *, control_dt_s: float, horizon_s: float = 4.0, start_timeout_s: float = 60.0
+        self,
+        make: PlannerMaker,
+        *,
+        control_dt_s: float,
+        horizon_s: float = 4.0,
+        start_timeout_s: float = 60.0,
+        update_budget_s: float | None = UPDATE_BUDGET_S,
     ) -> None:
         context = multiprocessing.get_context("spawn")
         self._connection, child = context.Pipe()
         steps = max(2, round(horizon_s / control_dt_s) + 1)
         self._process = context.Process(
-            target=_worker, args=(child, make, (control_dt_s, steps)), name="gcs-planner", daemon=True
+            target=_worker, args=(child, make, (control_dt_s, steps), update_budget_s), name="gcs-planner", daemon=True
         )
         self._process.start()
         child.close()

@@ -123,3 +123,21 @@ def test_registry_and_config_errors(forest):
         load_planner_config("pipeline", {"bogus": 1})
     with pytest.raises(ValueError, match="unknown planner"):
         make_planner("nope", forest, count=1)
+
+
+def test_update_budget_spreads_replans_over_updates(forest):
+    """With a tiny budget each update replans one agent (the first always runs); the rest keep their plan
+    (a hold) and are queued, and every agent gets its plan within N updates."""
+    planner = make_planner("pipeline", forest, count=4)
+    planner.set_update_budget(1e-6)
+    start = np.array([[-9.0, y, 1.5] for y in (-6.0, -2.0, 2.0, 6.0)])
+    goal = start + np.array([18.0, 0.0, 0.0])
+    replanned = []
+    for k in range(4):
+        update = planner.update(_inputs(0.1 * k, start, goal))
+        replanned.append(np.flatnonzero(update.replanned).tolist())
+    assert [len(r) for r in replanned] == [1, 1, 1, 1]
+    assert sorted(agent for r in replanned for agent in r) == [0, 1, 2, 3]  # each exactly once, none starved
+    assert np.all(update.status == PlanStatus.TRACKING)
+    with pytest.raises(ValueError, match="budget"):
+        planner.set_update_budget(0.0)
