@@ -25,10 +25,10 @@ import uvicorn
 from fastapi import FastAPI
 
 from gcs.api import rest
-from gcs.recording.tap import start_recording
 from gcs.runtime.assembly import build
 from gcs.runtime.commands import CommandDispatcher
 from gcs.runtime.context import ServerContext
+from gcs.runtime.recording_tap import start_recording
 from gcs.runtime.scheduler import PeriodicLoop
 from gcs.runtime.settings import ServerSettings
 

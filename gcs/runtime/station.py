@@ -48,7 +48,7 @@ class StationEvent:
 
 
 class StationTap(Protocol):
-    """Something that watches the ticks without changing anything (`gcs.recording.tap.SessionTap`)."""
+    """Something that watches the ticks without changing anything (`gcs.runtime.recording_tap.SessionTap`)."""
 
     def after_physics(self, station: Station) -> None: ...
 

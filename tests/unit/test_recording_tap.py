@@ -13,9 +13,9 @@ from gcs.agents.state_machine import Command
 from gcs.recording import schemas
 from gcs.recording.reader import read_session
 from gcs.recording.recorder import SessionRecorder
-from gcs.recording.tap import SessionTap, session_path
 from gcs.runtime.assembly import build
 from gcs.runtime.commands import CommandDispatcher, OperatorCommand
+from gcs.runtime.recording_tap import SessionTap, session_path
 from gcs.runtime.settings import ServerSettings, SwarmGroupConfig
 
 pytestmark = pytest.mark.unit

@@ -67,7 +67,7 @@ def world_content(world_name: str) -> dict[str, Any]:
 
 
 def command_payload(command: OperatorCommand) -> dict[str, Any]:
-    """An `OperatorCommand` as JSON data (the inverse is `gcs.recording.rerun.command_from_payload`)."""
+    """An `OperatorCommand` as JSON data (the inverse is `gcs.runtime.rerun.command_from_payload`)."""
     return {
         "command": command.command.label,
         "agent_ids": None if command.agent_ids is None else list(command.agent_ids),
