@@ -40,6 +40,9 @@ def wait_for(
         if condition(state):
             return state
         if time.monotonic() > deadline:
-            summary = {i: (a["state"], [round(v, 2) for v in a["position_m"]]) for i, a in state.items()}
+            summary = {
+                i: (a["state"], [round(v, 2) for v in a["position_m"]], a.get("plan_status"), a.get("status_reason"))
+                for i, a in state.items()
+            }
             raise AssertionError(f"timed out after {timeout_s} s waiting for {what}: {summary}")
         time.sleep(0.05)
