@@ -79,6 +79,7 @@ class PhysicalAgents:
                 system_id_base=self.agents[0].system_id,
                 vehicle=s.emulator.vehicle,
                 apply_effects=s.emulator.apply_effects,
+                physics_rate_hz=s.emulator.physics_rate_hz,
                 start_positions_m=[tuple(float(v) for v in row) for row in self.start_positions_m],  # type: ignore[misc]
                 params=s.emulator.params,
             )

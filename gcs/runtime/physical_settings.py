@@ -58,6 +58,8 @@ class EmulatorSettings(StrictModel):
     vehicle: str = "nuswarm_physical"
     """Model it flies: the higher-fidelity 'physical' twin of the agents' nominal vehicle."""
     apply_effects: bool = True
+    physics_rate_hz: Annotated[float, Field(ge=100.0, le=2000.0)] = 500.0
+    """Emulated vehicles' physics rate [Hz]; each step costs ~1 ms for the whole rig, so 250 Hz halves its CPU."""
     in_process: bool = False
     """False: a child process (own CPU, like real hardware); True: threads in the server process."""
     startup_timeout_s: Annotated[float, Field(gt=0.0)] = 10.0

@@ -37,6 +37,8 @@ def server():
             ],
             "flight": FlightConfig(takeoff_height_m=1.0),
             "recording": {"enabled": False},
+            # The rig shares CI's two cores with the server, its planner and pytest: 250 Hz physics halves its CPU.
+            "physical": {"emulator": {"physics_rate_hz": 250.0}},
         }
     )
     with BackgroundServer(settings, timeout_s=60.0) as running:
