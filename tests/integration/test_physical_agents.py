@@ -179,7 +179,7 @@ def test_garbage_to_the_gcs_port_for_10_s_is_counted_and_harmless(server, http) 
 def test_estop_force_disarm_acknowledged_by_every_vehicle_within_100_ms(server, http) -> None:
     physical = physical_of(server)
     # The module's server is shared: an earlier test may have left them landed (armed) or disarmed.
-    states = {a["id"]: a["state"] for a in agents(http)}
+    states = {i: a["state"] for i, a in agents(http).items()}
     disarmed = [i for i in PHYSICAL if states[i] == "disarmed"]
     if disarmed:
         assert http.post("/api/swarm/arm", json={"agents": disarmed}).status_code == 200
