@@ -11,7 +11,7 @@ from gcs.config_files import ConfigError
 
 # Sub-command name -> module in gcs.commands exposing `add_arguments(parser)` and `run(args) -> int`.
 COMMANDS = {
-    "up": "Start the operator server: REST API and browser 3D view (default: the forest demo, 6 agents).",
+    "up": "Start the operator server: REST API and browser 3D view (default: 3 emulated PX4 + 3 virtual agents).",
     "sim": "Fly a headless simulation and write a flight log CSV and a tracking plot.",
     "sitl": "Run PX4-compatible emulated vehicles on MAVLink/UDP (like PX4 SITL).",
     "import-ulog": "Convert a PX4 ULog to a flight-log CSV (DESIGN §8) for the gap tool.",
