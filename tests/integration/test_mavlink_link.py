@@ -82,7 +82,8 @@ def test_fly_three_vehicles_takeoff_goal_land(rig: Rig):
 
 def test_estop_force_disarm_acknowledged_by_all_within_100_ms(rig: Rig):
     homes = rig.take_off()
-    assert rig.wait(lambda: all(rig.link.snapshot(s).position_m[2] > 0.5 for s in rig.ids), 6.0)
+    airborne = rig.wait(lambda: all(rig.link.snapshot(s).position_m[2] > 0.5 for s in rig.ids), 10.0)
+    assert airborne, {s: rig.link.snapshot(s).position_m.round(2).tolist() for s in rig.ids}
     start = time.monotonic()
     futures = [rig.link.estop(s) for s in rig.ids]
     results = [f.result(1.0) for f in futures]
