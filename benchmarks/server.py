@@ -88,7 +88,9 @@ def main() -> None:
 
     physical = args.agents // 2
     rest_port, ui_port = free_port(), free_port()
-    command = [str(GCS), "up", "--physical", str(physical), "--virtual", str(args.agents - physical),
+    # Issue #4 measures simulated agents: without --simulated-only, gcs up would emulate PX4 for the physical ones.
+    command = [str(GCS), "up", "--simulated-only", "--physical", str(physical),
+               "--virtual", str(args.agents - physical),
                "--planner", args.planner, "--port", str(rest_port), "--ui-port", str(ui_port), "--token", TOKEN]
     if args.no_ui:
         command.append("--no-ui")
