@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import gc
 import logging
 import secrets
 import socket
@@ -66,6 +67,10 @@ def create_app(
                 station.fleet.close()
                 raise
         station.control(0.0)  # warm up the first (allocating) calls before the clock starts
+        # Move everything built so far out of the collector's reach: a full collection of the start-up heap
+        # (numba, scipy, the world) paused the loop for ~40 ms, twice the e-stop budget.
+        gc.collect()
+        gc.freeze()
         dispatcher = CommandDispatcher(station, clock)
         dispatcher.bind(asyncio.get_running_loop())
         ctx = ServerContext(assembly, dispatcher, settings.token or secrets.token_hex(16), clock)

@@ -59,7 +59,7 @@ class ManoeuvresResponse(BaseModel):
 
 
 def build_manoeuvre_router(
-    context: Callable[..., ServerContext], require_token: Callable[..., None],
+    context: Callable[..., Coroutine[Any, Any, ServerContext]], require_token: Callable[..., Coroutine[Any, Any, None]],
     run: Callable[[ServerContext, OperatorCommand], Coroutine[Any, Any, Any]], errors: dict[int | str, dict[str, Any]],
 ) -> APIRouter:
     """The manoeuvre routes (included in the /api router); the callables are rest's dependencies and runner."""

@@ -55,7 +55,9 @@ ACTIONS = {
 }
 
 
-def context(request: Request) -> ServerContext:
+async def context(request: Request) -> ServerContext:
+    # Dependencies are coroutines on purpose: FastAPI runs a plain `def` dependency in its thread pool,
+    # and that hand-off (waiting for a worker and the GIL under load) dominated the e-stop latency.
     ctx: ServerContext | None = getattr(request.app.state, "context", None)
     if ctx is None:
         raise HTTPException(503, "the server is starting")
@@ -65,7 +67,7 @@ def context(request: Request) -> ServerContext:
 Context = Annotated[ServerContext, Depends(context)]
 
 
-def require_token(
+async def require_token(
     ctx: Context, credentials: Annotated[HTTPAuthorizationCredentials | None, Depends(_bearer)]
 ) -> None:
     if credentials is None or not secrets.compare_digest(credentials.credentials.encode(), ctx.token.encode()):
