@@ -84,6 +84,7 @@ def main() -> None:
     parser.add_argument("--window", type=float, default=20.0, help="measurement window while flying [s]")
     parser.add_argument("--planner", default="pipeline")
     parser.add_argument("--no-ui", action="store_true")
+    parser.add_argument("--no-record", action="store_true", help="do not record the session (recorded by default)")
     args = parser.parse_args()
 
     physical = args.agents // 2
@@ -94,6 +95,8 @@ def main() -> None:
                "--planner", args.planner, "--port", str(rest_port), "--ui-port", str(ui_port), "--token", TOKEN]
     if args.no_ui:
         command.append("--no-ui")
+    if args.no_record:
+        command.append("--no-record")
     print(f"server benchmark: {args.agents} simulated agents ({physical} physical stand-ins), world forest, "
           f"planner {args.planner}, UI {'off' if args.no_ui else 'on'}, {os.cpu_count()} CPUs, "
           f"load average before start {os.getloadavg()[0]:.1f}")
