@@ -84,6 +84,17 @@ class TrajectorySample:
         if self.jerk.shape != self.position.shape:
             object.__setattr__(self, "jerk", np.broadcast_to(self.jerk, self.position.shape).copy())
 
+    def rows(self, index: slice | np.ndarray) -> TrajectorySample:
+        """The references of the agents selected by `index` (a slice, indices or a boolean mask)."""
+        return TrajectorySample(
+            position=self.position[index],
+            velocity=self.velocity[index],
+            acceleration=self.acceleration[index],
+            yaw=self.yaw[index],
+            yaw_rate=self.yaw_rate[index],
+            jerk=self.jerk[index],
+        )
+
     @staticmethod
     def hold(position: np.ndarray, yaw_rad: np.ndarray | float = 0.0) -> TrajectorySample:
         """A motionless reference at `position` (N, 3)."""
@@ -117,3 +128,13 @@ class AttitudeTarget:
     body_rates: np.ndarray
     acceleration: np.ndarray
     torque: np.ndarray | None = None
+
+    def rows(self, index: slice | np.ndarray) -> AttitudeTarget:
+        """The commands of the agents selected by `index` (a slice, indices or a boolean mask)."""
+        return AttitudeTarget(
+            thrust=self.thrust[index],
+            quaternion=self.quaternion[index],
+            body_rates=self.body_rates[index],
+            acceleration=self.acceleration[index],
+            torque=None if self.torque is None else self.torque[index],
+        )

@@ -143,7 +143,7 @@ class Fleet:
 
     def send_setpoints(self, attitude: AttitudeTarget, reference: TrajectorySample, mode: np.ndarray) -> None:
         for backend, rows in zip(self.backends, self._slices, strict=True):
-            backend.send_setpoints(_rows_attitude(attitude, rows), _rows_reference(reference, rows), mode[rows])
+            backend.send_setpoints(attitude.rows(rows), reference.rows(rows), mode[rows])
 
     def arm(self, mask: np.ndarray) -> None:
         self._each("arm", mask)
@@ -178,24 +178,3 @@ class Fleet:
         for backend, rows in zip(self.backends, self._slices, strict=True):
             if mask[rows].any():
                 getattr(backend, method)(mask[rows])
-
-
-def _rows_attitude(command: AttitudeTarget, rows: slice) -> AttitudeTarget:
-    return AttitudeTarget(
-        thrust=command.thrust[rows],
-        quaternion=command.quaternion[rows],
-        body_rates=command.body_rates[rows],
-        acceleration=command.acceleration[rows],
-        torque=None if command.torque is None else command.torque[rows],
-    )
-
-
-def _rows_reference(reference: TrajectorySample, rows: slice) -> TrajectorySample:
-    return TrajectorySample(
-        position=reference.position[rows],
-        velocity=reference.velocity[rows],
-        acceleration=reference.acceleration[rows],
-        yaw=reference.yaw[rows],
-        yaw_rate=reference.yaw_rate[rows],
-        jerk=reference.jerk[rows],
-    )

@@ -183,7 +183,7 @@ class ShadowTwins:
             self._peak_gap_m[due] = 0.0
             self._resynced_at_s[due] = time_s
         self._flying = ~held
-        self._backend.send_setpoints(_take_attitude(attitude, rows), _take_reference(reference, rows), row_modes)
+        self._backend.send_setpoints(attitude.rows(rows), reference.rows(rows), row_modes)
 
     def _resync(self, mask: np.ndarray, real: QuadState, rows: np.ndarray, clear: np.ndarray) -> None:
         state = {name: getattr(real, name)[rows] for name in _STATE_FIELDS}
@@ -300,24 +300,3 @@ def build_twins(
     if fitted is not None and rows.size:
         twin_set.load_fitted(rows, fitted, state)
     return twin_set
-
-
-def _take_attitude(command: AttitudeTarget, rows: np.ndarray) -> AttitudeTarget:
-    return AttitudeTarget(
-        thrust=command.thrust[rows],
-        quaternion=command.quaternion[rows],
-        body_rates=command.body_rates[rows],
-        acceleration=command.acceleration[rows],
-        torque=None if command.torque is None else command.torque[rows],
-    )
-
-
-def _take_reference(reference: TrajectorySample, rows: np.ndarray) -> TrajectorySample:
-    return TrajectorySample(
-        position=reference.position[rows],
-        velocity=reference.velocity[rows],
-        acceleration=reference.acceleration[rows],
-        yaw=reference.yaw[rows],
-        yaw_rate=reference.yaw_rate[rows],
-        jerk=reference.jerk[rows],
-    )
