@@ -105,22 +105,13 @@ class AgentSearch:
     ) -> SearchOutcome:
         """Plan from a moving state (3,) each [m, m/s, m/s^2; ENU] at `start_time_s` to rest at `goal` (3,)."""
         grid = self.grid
-        start_cell = grid.index_of(position[None])[0]
-        skip_s = 0.0
-        if not grid.is_free(start_cell[None])[0]:
-            nearest = grid.nearest_free(position, START_SEARCH_CELLS)
-            if nearest is None:
-                return SearchOutcome(None, PlanStatus.NO_PATH, "start is deep inside the inflated obstacles")
-            skip_s = float(np.linalg.norm(grid.centre_of(nearest) - position)) / _ESCAPE_SPEED_M_S + limits.check_dt_s
-            start_cell = nearest
-        goal_cell = grid.index_of(goal[None])[0]
-        skip_last_s = 0.0
-        if not grid.is_free(goal_cell[None])[0]:
-            nearest = grid.nearest_free(goal, GOAL_SEARCH_CELLS)
-            if nearest is None:
-                return SearchOutcome(None, PlanStatus.NO_PATH, "goal lies within the obstacle safety margin")
-            skip_last_s = float(np.linalg.norm(grid.centre_of(nearest) - goal)) / _ESCAPE_SPEED_M_S + limits.check_dt_s
-            goal_cell = nearest
+        start = _free_cell(grid, position, START_SEARCH_CELLS, limits.check_dt_s)
+        if start is None:
+            return SearchOutcome(None, PlanStatus.NO_PATH, "start is deep inside the inflated obstacles")
+        goal_free = _free_cell(grid, goal, GOAL_SEARCH_CELLS, limits.check_dt_s)
+        if goal_free is None:
+            return SearchOutcome(None, PlanStatus.NO_PATH, "goal lies within the obstacle safety margin")
+        (start_cell, skip_s), (goal_cell, skip_last_s) = start, goal_free
         start_t, goal_t = tuple(int(v) for v in start_cell), tuple(int(v) for v in goal_cell)
         if grid.component[start_t] != grid.component[goal_t]:
             return SearchOutcome(None, PlanStatus.NO_PATH, "goal unreachable: no free connection from the start")
@@ -149,3 +140,17 @@ class AgentSearch:
         if polynomial is None:
             return SearchOutcome(None, PlanStatus.TRACKING, "no trajectory fits the corridor", corridor, cells)
         return SearchOutcome(polynomial, PlanStatus.TRACKING, "", corridor, cells)
+
+
+def _free_cell(
+    grid: PlanningGrid, point: np.ndarray, search_cells: int, check_dt_s: float
+) -> tuple[np.ndarray, float] | None:
+    """The cell of `point` (3,) if free, else the nearest free one within `search_cells`, with the time [s]
+    to skip while the agent moves between them (None when no free cell is that close)."""
+    cell = grid.index_of(point[None])[0]
+    if grid.is_free(cell[None])[0]:
+        return cell, 0.0
+    nearest = grid.nearest_free(point, search_cells)
+    if nearest is None:
+        return None
+    return nearest, float(np.linalg.norm(grid.centre_of(nearest) - point)) / _ESCAPE_SPEED_M_S + check_dt_s
