@@ -35,6 +35,15 @@ class FlightLogError(ValueError):
     """A flight log that cannot be used as it is; the message names the file and the column."""
 
 
+class UnanalysableFlightError(FlightLogError):
+    """A well-formed log that holds no flight the gap analysis can use (a bench log, a vehicle that
+    never left the ground, a vehicle the multicopter thrust model does not describe).
+
+    Not a mistake in the input: `gcs gap diagnose` reports such logs under "unanalysed" with this
+    message as the reason and analyses the others, where bad input (`FlightLogError`) stops it.
+    """
+
+
 @dataclass(frozen=True)
 class FlightLog:
     """One agent's flight. Arrays are (T,) or (T, k); optional groups are None when absent.

@@ -17,8 +17,8 @@ from pathlib import Path
 
 import yaml
 
-from gcs.sim2real.diagnose import diagnose
-from gcs.sim2real.inputs import group_flights, load_flight_logs
+from gcs.sim2real.diagnose import NoAnalysableFlightError, diagnose
+from gcs.sim2real.inputs import group_flights, load_analysable
 from gcs.vehicle import load_vehicle
 
 
@@ -59,9 +59,16 @@ def run(args: argparse.Namespace) -> int:
         print("gcs gap diagnose: --write-vehicle needs --vehicle (the config to add the effects to)", file=sys.stderr)
         return 2
     vehicle = load_vehicle(args.vehicle) if args.vehicle else None
-    fit = group_flights(load_flight_logs(args.fit, mass_kg=args.mass, agents=args.agent))
-    holdout = group_flights(load_flight_logs(args.holdout, mass_kg=args.mass, agents=args.agent))
-    result = diagnose(fit, holdout, vehicle=vehicle, window_s=args.window, alpha=args.alpha)
+    fit_logs, fit_skipped = load_analysable(args.fit, "fit", mass_kg=args.mass, agents=args.agent)
+    hold_logs, hold_skipped = load_analysable(args.holdout, "holdout", mass_kg=args.mass, agents=args.agent)
+    fit, holdout = group_flights(fit_logs), group_flights(hold_logs)
+    try:
+        result = diagnose(
+            fit, holdout, vehicle=vehicle, window_s=args.window, alpha=args.alpha,
+            unanalysed=[*fit_skipped, *hold_skipped],
+        )
+    except NoAnalysableFlightError as nothing:
+        return _nothing_to_analyse(args, nothing)
     document = result.to_json()
     if args.closed_loop and vehicle is not None:
         from gcs.sim2real.closed_loop import closed_loop_gap
@@ -91,6 +98,8 @@ def run(args: argparse.Namespace) -> int:
         print(f"  open-loop position error at {horizon}: {values['before']:.4f} -> {values['after']:.4f} m")
     for entry in document["localization"][:3]:
         print(f"  where: {entry['statement']}")
+    for entry in document["unanalysed"]:
+        print(f"  not analysed ({entry['role']}): {entry['reason']}")
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps(document, indent=2) + "\n")
@@ -103,4 +112,21 @@ def run(args: argparse.Namespace) -> int:
         args.write_vehicle.parent.mkdir(parents=True, exist_ok=True)
         header = f"# {vehicle.name} with the effects fitted by `gcs gap diagnose` ({result.conclusion()})\n"
         args.write_vehicle.write_text(header + yaml.safe_dump(fitted.model_dump(mode="json"), sort_keys=False))
+    return 0
+
+
+def _nothing_to_analyse(args: argparse.Namespace, nothing: NoAnalysableFlightError) -> int:
+    """Well-formed logs without a flight to analyse: a result (exit 0) that says so, not an error."""
+    document = nothing.to_json()
+    print(document["conclusion"])
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(document, indent=2) + "\n")
+    if args.report:
+        from gcs.sim2real.report import write_empty_report
+
+        write_empty_report(args.report, document)
+    for flag in ("write_vehicle", "closed_loop"):
+        if getattr(args, flag):
+            print(f"  --{flag.replace('_', '-')}: nothing written, there is no fitted model")
     return 0

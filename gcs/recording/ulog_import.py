@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from gcs.flightlog import FlightLog, FlightLogError
+from gcs.flightlog import FlightLog, FlightLogError, UnanalysableFlightError
 from gcs.mavlink_link.frames import frd_to_flu, ned_to_enu, quat_ned_frd_to_enu_flu, yaw_ned_to_enu
 from gcs.types import GRAVITY_M_S2
 
@@ -127,10 +127,14 @@ def _airborne_span(path: Path, topic: Any, t_us: np.ndarray, notes: list[str]) -
     """Mask (T,) of the longest contiguous run of samples with vehicle_land_detected.landed == 0."""
     detected = topic("vehicle_land_detected")
     if detected is None or "landed" not in detected:
-        raise UlogImportError(f"{path}: no vehicle_land_detected topic, so the airborne part cannot be found")
+        raise UnanalysableFlightError(
+            f"{path}: no vehicle_land_detected topic, so the airborne part cannot be found"
+        )
     airborne = _hold(detected["timestamp"].astype(np.int64), np.asarray(detected["landed"]) == 0, t_us)
     if not np.any(airborne):
-        raise UlogImportError(f"{path}: the vehicle never left the ground (vehicle_land_detected.landed is always 1)")
+        raise UnanalysableFlightError(
+            f"{path}: the vehicle never left the ground (vehicle_land_detected.landed is always 1)"
+        )
     edges = np.flatnonzero(np.diff(np.concatenate([[0], airborne.astype(int), [0]])))
     starts, ends = edges[::2], edges[1::2]
     longest = int(np.argmax(ends - starts))

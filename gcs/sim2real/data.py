@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gcs.flightlog import FlightLog, FlightLogError
+from gcs.flightlog import FlightLog, FlightLogError, UnanalysableFlightError
 from gcs.geometry import quat_normalize, quat_to_rotation
 from gcs.sim2real.signals import DerivativeFilter, correlate_at, correlate_valid, derivative_filter, position_noise_std
 from gcs.types import GRAVITY_M_S2
@@ -150,7 +150,7 @@ def prepare_flight(
     ) else np.zeros_like(thrust)
     drag = ROTOR_COUNT * nominal.rotor_drag_coefficient * hover_speed / log.mass
     _check_units(name, log.mass, position, rotation, thrust_command, velocity, acceleration_all, filt.half,
-                 nominal_drag_acceleration(rotation, velocity, drag))
+                 nominal_drag_acceleration(rotation, velocity, drag), converter=log.meta.get("converter"))
 
     step = max(round(1.0 / (eval_rate_hz * dt)), 1)
     candidates = np.arange(filt.window, t.shape[0] - filt.window, step)
@@ -158,7 +158,9 @@ def prepare_flight(
     near_ground = correlate_valid(grounded.astype(float)[:, None], np.ones(filt.window))[:, 0] > 0
     index = candidates[~near_ground[candidates]]
     if index.size < 10:
-        raise FlightLogError(f"{name}: column 'pz': fewer than 10 airborne samples (is the vehicle flying?)")
+        raise UnanalysableFlightError(
+            f"{name}: column 'pz': fewer than 10 airborne samples (is the vehicle flying?)"
+        )
 
     axial_speed = np.abs(np.einsum("ti,ti->t", rotation[:, :, 2], velocity))
     inflow = np.clip(1.0 - axial_speed / nominal.zero_thrust_airspeed_m_s, 0.0, 1.0)
@@ -264,8 +266,15 @@ def _check_units(
     acceleration: np.ndarray,
     half: int,
     nominal_drag: np.ndarray,
+    converter: str | None = None,
 ) -> None:
     """Raise FlightLogError for the usual unit and convention mistakes, naming the column.
+
+    `converter` names the tool that wrote the log from another format (the sidecar's
+    "converter"): its thrust is in newtons by construction, so a thrust that does not carry
+    the vehicle is not a unit mistake but a vehicle the multicopter thrust model does not
+    describe (a VTOL's lift and pusher motors, a wrong hover-thrust estimate):
+    `UnanalysableFlightError`.
 
     The attitude checks compare the motion with what the nominal model predicts from the logged
     attitude: thrust tilt plus the nominal rotor drag `nominal_drag` [m/s^2] (T, 3). Without the
@@ -292,6 +301,12 @@ def _check_units(
     needed = mass * np.linalg.norm(acceleration[valid] + np.array([0.0, 0.0, GRAVITY_M_S2]), axis=1)
     ratio = float(np.median(thrust[valid] / np.maximum(needed, 1e-9)))
     low, high = _THRUST_RATIO_RANGE
+    if not low <= ratio <= high and converter is not None:
+        raise UnanalysableFlightError(
+            f"{name}: the thrust converted by {converter} is {ratio:.2f} x the thrust the motion needs "
+            "(m |a + g|), so the multicopter thrust model does not describe this flight (a VTOL, or a "
+            "hover-thrust estimate that does not hold)"
+        )
     if not low <= ratio <= high:
         raise FlightLogError(
             f"{name}: column 'thrust' is {ratio:.2f} x the thrust the motion needs (m g in hover, mass {mass} kg "

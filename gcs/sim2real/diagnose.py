@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from gcs.flightlog import FlightLog
+from gcs.flightlog import FlightLog, UnanalysableFlightError
 from gcs.sim2real.data import DEFAULT_WINDOW_S, FlightData, NominalModel, prepare_flight
 from gcs.sim2real.effects import EFFECTS
 from gcs.sim2real.fit import FitResult, residuals
@@ -21,6 +21,42 @@ from gcs.sim2real.localize import localize
 from gcs.sim2real.predict import HORIZONS_S, prediction_rms
 from gcs.sim2real.selection import DEFAULT_ALPHA, Selection, forward_select
 from gcs.vehicle import EffectsConfig, VehicleConfig
+
+
+@dataclass(frozen=True)
+class Unanalysed:
+    """A log the analysis could not use, and why (`UnanalysableFlightError`)."""
+
+    source: str
+    reason: str
+    role: str  # "fit" or "holdout"
+
+    def to_json(self) -> dict[str, str]:
+        return {"source": self.source, "role": self.role, "reason": self.reason}
+
+
+class NoAnalysableFlightError(UnanalysableFlightError):
+    """Every fit log, or every held-out log, is unanalysable: there is nothing to diagnose."""
+
+    def __init__(self, unanalysed: Sequence[Unanalysed]) -> None:
+        self.unanalysed = tuple(unanalysed)
+        roles = sorted({u.role for u in unanalysed})
+        super().__init__(
+            f"no analysable {' or '.join(roles)} flight: " + "; ".join(u.reason for u in self.unanalysed)
+        )
+
+    def to_json(self) -> dict[str, Any]:
+        """The diagnosis JSON of docs/sim2real.md §6 for "nothing to analyse": empty results, and why."""
+        return {
+            "selected": [],
+            "candidates": [],
+            "gap": None,
+            "prediction": {},
+            "localization": [],
+            "steps": [],
+            "unanalysed": [u.to_json() for u in self.unanalysed],
+            "conclusion": str(self),
+        }
 
 
 @dataclass(frozen=True)
@@ -37,6 +73,7 @@ class Diagnosis:
     localization: list[dict[str, Any]]
     prediction: dict[str, dict[str, float]]
     noise_floor_m_s2: float
+    unanalysed: tuple[Unanalysed, ...] = ()
 
     @property
     def selected(self) -> tuple[str, ...]:
@@ -80,14 +117,18 @@ class Diagnosis:
                  for c in step]
                 for step in sel.steps
             ],
+            "unanalysed": [u.to_json() for u in self.unanalysed],
             "conclusion": self.conclusion(),
         }
 
     def conclusion(self) -> str:
+        skipped = f" ({len(self.unanalysed)} log(s) not analysable, see unanalysed)" if self.unanalysed else ""
         if not self.selected:
-            return "no significant unmodelled effect"
+            return "no significant unmodelled effect" + skipped
         before, after = _rms(self.holdout_before), _rms(self.holdout_after)
-        return f"selected {', '.join(self.selected)}: held-out residual RMS {before:.3f} -> {after:.3f} m/s^2"
+        return (
+            f"selected {', '.join(self.selected)}: held-out residual RMS {before:.3f} -> {after:.3f} m/s^2" + skipped
+        )
 
     def with_vehicle(self, vehicle: VehicleConfig) -> VehicleConfig:
         """`vehicle` with the fitted effects (replacing its `effects` block)."""
@@ -110,14 +151,6 @@ def _rms(res: Sequence[np.ndarray]) -> float:
     return float(np.sqrt(sum(np.sum(r**2) for r in res) / n)) if n else float("nan")
 
 
-def prepare_group(group: Sequence[FlightLog], nominal: NominalModel, window_s: float) -> list[FlightData]:
-    """Prepare every agent of one flight, the others being its neighbours."""
-    return [
-        prepare_flight(log, neighbours=[o for j, o in enumerate(group) if j != i], nominal=nominal, window_s=window_s)
-        for i, log in enumerate(group)
-    ]
-
-
 def diagnose(
     fit_groups: Sequence[Sequence[FlightLog]],
     holdout_groups: Sequence[Sequence[FlightLog]],
@@ -126,13 +159,26 @@ def diagnose(
     window_s: float = DEFAULT_WINDOW_S,
     alpha: float = DEFAULT_ALPHA,
     candidates: Sequence[str] | None = None,
+    unanalysed: Sequence[Unanalysed] = (),
 ) -> Diagnosis:
-    """Diagnose the gap between the nominal model and the logs (see docs/sim2real.md)."""
-    if not fit_groups or not holdout_groups:
+    """Diagnose the gap between the nominal model and the logs (see docs/sim2real.md).
+
+    Args:
+        unanalysed: logs already found unanalysable while reading them; they are reported
+            with those the preparation finds here.
+
+    Raises:
+        NoAnalysableFlightError: no fit log or no held-out log is analysable.
+        FlightLogError: a log is bad input (the message names the file and the column).
+    """
+    if not fit_groups and not holdout_groups and not unanalysed:
         raise ValueError("need at least one fit flight and one held-out flight")
     nominal = NominalModel.from_vehicle(vehicle)
-    fit = [f for g in fit_groups for f in prepare_group(g, nominal, window_s)]
-    hold = [f for g in holdout_groups for f in prepare_group(g, nominal, window_s)]
+    skipped = list(unanalysed)
+    fit = _prepare_all(fit_groups, nominal, window_s, "fit", skipped)
+    hold = _prepare_all(holdout_groups, nominal, window_s, "holdout", skipped)
+    if not fit or not hold:
+        raise NoAnalysableFlightError([u for u in skipped if u.role == ("holdout" if fit else "fit")] or skipped)
     selection = forward_select(fit, hold, alpha=alpha, candidates=candidates)
     nominal_params = selection.nominal.params
     final = selection.final.params
@@ -154,4 +200,21 @@ def diagnose(
         localization=localize([*fit, *hold], [*fit_before, *hold_before], [*fit_after, *hold_after]),
         prediction=prediction,
         noise_floor_m_s2=floor,
+        unanalysed=tuple(skipped),
     )
+
+
+def _prepare_all(
+    groups: Sequence[Sequence[FlightLog]], nominal: NominalModel, window_s: float, role: str,
+    skipped: list[Unanalysed],
+) -> list[FlightData]:
+    """Prepare every flight; unanalysable agent logs go to `skipped` (the others are still analysed)."""
+    out = []
+    for group in groups:
+        for i, log in enumerate(group):
+            neighbours = [o for j, o in enumerate(group) if j != i]
+            try:
+                out.append(prepare_flight(log, neighbours=neighbours, nominal=nominal, window_s=window_s))
+            except UnanalysableFlightError as error:
+                skipped.append(Unanalysed(source=log.source or "<flight log>", reason=str(error), role=role))
+    return out

@@ -12,7 +12,8 @@ from collections.abc import Sequence
 from dataclasses import replace
 from pathlib import Path
 
-from gcs.flightlog import FlightLog, FlightLogError, read_flight_log
+from gcs.flightlog import FlightLog, FlightLogError, UnanalysableFlightError, read_flight_log
+from gcs.sim2real.diagnose import Unanalysed
 
 CONVERTERS: dict[str, str] = {".ulg": "PX4 ULog", ".mcap": "MCAP session"}
 """Formats converted on the fly (suffix -> description)."""
@@ -49,6 +50,22 @@ def load_flight_logs(
         else:
             logs.append(read_flight_log(path))
     return logs
+
+
+def load_analysable(
+    paths: Sequence[Path], role: str, *, mass_kg: float | None = None, agents: Sequence[str] | None = None
+) -> tuple[list[FlightLog], list[Unanalysed]]:
+    """`load_flight_logs` path by path; a file holding no analysable flight (a bench ULog, one that
+    never left the ground) is set aside with its reason instead of stopping the run. Bad input
+    still raises `FlightLogError`."""
+    logs: list[FlightLog] = []
+    skipped: list[Unanalysed] = []
+    for path in paths:
+        try:
+            logs.extend(load_flight_logs([path], mass_kg=mass_kg, agents=agents))
+        except UnanalysableFlightError as error:
+            skipped.append(Unanalysed(source=str(path), reason=str(error), role=role))
+    return logs, skipped
 
 
 def group_flights(logs: Sequence[FlightLog]) -> list[list[FlightLog]]:

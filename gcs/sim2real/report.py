@@ -6,6 +6,7 @@ import base64
 import html
 import io
 from pathlib import Path
+from typing import Any
 
 import matplotlib
 
@@ -103,7 +104,25 @@ held-out {gap['holdout']['before']:.4f} -> {gap['holdout']['after']:.4f}; noise 
 <th>held-out test p</th><th>significant</th><th>params</th></tr>{rows}</table>
 <img src="data:image/png;base64,{_score_plot(result)}">
 <h2>Predicted vs measured</h2><img src="data:image/png;base64,{_prediction_plot(result)}">
+{_unanalysed_section(doc["unanalysed"])}
 </body></html>"""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(body)
+    return path
+
+
+def _unanalysed_section(entries: list[dict[str, str]]) -> str:
+    if not entries:
+        return ""
+    items = "".join(f"<li>{html.escape(e['role'])}: {html.escape(e['reason'])}</li>" for e in entries)
+    return f"<h2>Not analysed</h2><ul>{items}</ul>"
+
+
+def write_empty_report(path: Path, document: dict[str, Any]) -> Path:
+    """The report when no log held an analysable flight: the conclusion and each log's reason."""
+    body = f"""<!doctype html><html><head><meta charset="utf-8"><title>gap diagnosis</title></head>
+<body style="font-family:sans-serif;max-width:1100px;margin:auto"><h1>Sim-to-real gap diagnosis</h1>
+<p><b>{html.escape(document["conclusion"])}</b></p>{_unanalysed_section(document["unanalysed"])}</body></html>"""
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(body)
     return path

@@ -1,5 +1,5 @@
 """The gap tool on the real PX4 logs of ../shared/data/ulog: a diagnosis where the log holds a flight,
-a clear reason naming the file where it does not."""
+an empty result with a reason naming the file where it does not (a result, not an error)."""
 
 from __future__ import annotations
 
@@ -31,14 +31,32 @@ def test_sitl_flight_log_is_diagnosed(tmp_path):
     [
         ("sample.ulg", "no vehicle_land_detected topic"),  # bench log, never flown
         ("sample_logging_tagged_and_default_params.ulg", "never left the ground"),
-        ("sample_log_small.ulg", "column 'thrust'"),  # VTOL: its multicopter thrust does not explain its motion
+        ("sample_log_small.ulg", "multicopter thrust model does not describe"),  # VTOL: thrust 0.18 x what it needs
     ],
 )
-def test_logs_without_an_analysable_flight_are_refused_with_a_reason(capsys, name, reason):
+def test_logs_without_an_analysable_flight_give_an_empty_result_with_the_reason(tmp_path, capsys, name, reason):
     log = ULOGS / name
-    assert main(["gap", "diagnose", str(log), "--holdout", str(log), "--mass", str(MASS_KG)]) == 2
-    error = capsys.readouterr().err
-    assert name in error and reason in error
+    out, report = tmp_path / "gap.json", tmp_path / "gap.html"
+    argv = ["gap", "diagnose", str(log), "--holdout", str(log), "--mass", str(MASS_KG), "--json", str(out)]
+    assert main([*argv, "--report", str(report)]) == 0
+    document = json.loads(out.read_text())
+    assert document["selected"] == [] and document["candidates"] == [] and document["gap"] is None
+    assert document["conclusion"].startswith("no analysable")
+    [entry] = document["unanalysed"]
+    assert entry["source"] == str(log) and reason in entry["reason"]
+    assert reason in capsys.readouterr().out
+    assert reason in report.read_text()
+
+
+def test_an_unanalysable_log_beside_a_flight_is_reported_and_the_flight_diagnosed(tmp_path):
+    flight, bench = ULOGS / "sample_px4_events.ulg", ULOGS / "sample.ulg"
+    out = tmp_path / "gap.json"
+    argv = ["gap", "diagnose", str(flight), "--holdout", str(flight), str(bench), "--mass", str(MASS_KG)]
+    assert main([*argv, "--json", str(out)]) == 0
+    document = json.loads(out.read_text())
+    assert document["gap"]["holdout"]["before"] > 0
+    assert [(u["source"], u["role"]) for u in document["unanalysed"]] == [(str(bench), "holdout")]
+    assert "not analysable" in document["conclusion"]
 
 
 def test_ulog_without_mass_is_refused(capsys):

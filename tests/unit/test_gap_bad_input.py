@@ -8,9 +8,10 @@ import numpy as np
 import pytest
 
 from gcs.cli import main
-from gcs.flightlog import FlightLog, FlightLogError, write_flight_log
+from gcs.flightlog import FlightLog, FlightLogError, UnanalysableFlightError, write_flight_log
 from gcs.geometry import attitude_from_acceleration, rotation_to_quat
 from gcs.sim2real.data import prepare_flight
+from gcs.sim2real.diagnose import NoAnalysableFlightError, diagnose
 from gcs.sim2real.inputs import load_flight_logs
 from gcs.types import GRAVITY_M_S2
 
@@ -66,8 +67,27 @@ def test_not_flying(rng):
     log = _flight(rng)
     grounded = log.position.copy()
     grounded[:, 2] = 0.0
-    with pytest.raises(FlightLogError, match=r"column 'pz'"):
+    with pytest.raises(UnanalysableFlightError, match=r"column 'pz'"):
         prepare_flight(_replace(log, position=grounded))
+
+
+def test_converted_thrust_that_does_not_carry_the_vehicle_is_unanalysable_not_a_unit_mistake(rng):
+    log = _flight(rng)
+    weak = _replace(log, thrust=log.thrust * 0.2, meta={"mass": MASS, "converter": "gcs import-ulog"})
+    with pytest.raises(UnanalysableFlightError, match=r"f\.csv: the thrust converted by gcs import-ulog is 0\.20 x"):
+        prepare_flight(weak)
+
+
+def test_unanalysable_logs_are_reported_beside_the_diagnosis_and_alone_give_an_empty_result(rng):
+    good, other = _flight(rng), _flight(rng)
+    grounded = _replace(good, position=good.position * np.array([1.0, 1.0, 0.0]), source="ground.csv")
+    result = diagnose([[good]], [[other], [grounded]], candidates=["wind"])
+    assert [(u.source, u.role) for u in result.unanalysed] == [("ground.csv", "holdout")]
+    assert result.to_json()["unanalysed"][0]["reason"].startswith("ground.csv: column 'pz'")
+    with pytest.raises(NoAnalysableFlightError, match=r"no analysable holdout flight: ground\.csv") as nothing:
+        diagnose([[good]], [[grounded]], candidates=["wind"])
+    document = nothing.value.to_json()
+    assert document["selected"] == [] and document["gap"] is None and len(document["unanalysed"]) == 1
 
 
 def _unnormalised(line: str) -> str:
