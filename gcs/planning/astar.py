@@ -9,6 +9,12 @@ of any 26-connected path and consistent, so the result is optimal (Hart, Nilsson
 Raphael 1968). Ties in f are broken towards smaller h, which keeps the search narrow in
 open space.
 
+An optional heuristic weight w > 1 turns it into weighted A* (f = g + w h; Pohl 1970): with a
+consistent heuristic and no re-opening of closed cells the path costs at most w times the
+optimum (Likhachev, Gordon and Thrun 2003, ARA*), and far fewer cells are expanded where many
+paths are nearly as short (a 3-D grid whose obstacles span its height: the optimal search
+floods every height layer around each obstacle). w = 1 (the default) is plain optimal A*.
+
 `SearchGrid` precomputes per-cell move masks, cost factors and flat offsets of the padded
 grid once per map. `search` runs the numba-compiled kernel (`gcs.planning.astar_compiled`,
 ~100x faster); `reference_search` is the plain-Python search (heapq) it must agree with,
@@ -37,6 +43,11 @@ def octile_distance(a: tuple[int, int, int], b: tuple[int, int, int]) -> float:
     """Length of the shortest 26-connected path between two cells [cells]."""
     d = sorted((abs(a[0] - b[0]), abs(a[1] - b[1]), abs(a[2] - b[2])))
     return (_SQRT3 - _SQRT2) * d[0] + (_SQRT2 - 1.0) * d[1] + d[2]
+
+
+def _check_weight(heuristic_weight: float) -> None:
+    if not (math.isfinite(heuristic_weight) and heuristic_weight >= 1.0):
+        raise ValueError(f"heuristic_weight must be a finite number >= 1 (1: optimal A*), got {heuristic_weight}")
 
 
 def _move_masks(padded_free: np.ndarray) -> np.ndarray:
@@ -132,6 +143,7 @@ class SearchGrid:
         *,
         max_expansions: int = 200_000,
         blocked: set[int] | frozenset[int] | np.ndarray = frozenset(),
+        heuristic_weight: float = 1.0,
     ) -> tuple[list[tuple[int, int, int]] | None, float, int]:
         """Optimal path from `start` to `goal` (unpadded cells), by the compiled kernel.
 
@@ -140,11 +152,13 @@ class SearchGrid:
             goal: goal cell; must be free.
             max_expansions: give up after expanding this many cells.
             blocked: flat padded indices treated as occupied for this search only (a set or an int array).
+            heuristic_weight: w >= 1; above 1 weighted A* (path cost <= w x optimal, see the module doc).
 
         Returns:
             (cells from start to goal or None, path cost [m], expansions made); the same as
             `reference_search` (the same path: ties are broken alike).
         """
+        _check_weight(heuristic_weight)
         if not (self.free[start] and self.free[goal]):
             return None, math.inf, 0
         s, g = self.flat(start), self.flat(goal)
@@ -166,6 +180,7 @@ class SearchGrid:
         flat_path, cost, expansions = astar_kernel(
             self._mask, self._cost, self._offsets, self._lengths, self._strides[0], self._strides[1], s, g,
             max_expansions, blocked_flat, float(self.resolution_m), best, parent, seen, closed, self._stamp,
+            float(heuristic_weight),
         )  # fmt: skip
         if flat_path.size == 0:
             return None, math.inf, int(expansions)
@@ -181,11 +196,14 @@ class SearchGrid:
         *,
         max_expansions: int = 200_000,
         blocked: set[int] | frozenset[int] = frozenset(),
+        heuristic_weight: float = 1.0,
     ) -> tuple[list[tuple[int, int, int]] | None, float, int]:
         """The same search in plain Python (heapq): the reference `search` is tested against.
 
         Args and returns as `search` (`blocked` a set of flat padded indices).
         """
+        _check_weight(heuristic_weight)
+        w = float(heuristic_weight)
         if not (self.free[start] and self.free[goal]):
             return None, math.inf, 0
         s, g = self.flat(start), self.flat(goal)
@@ -207,7 +225,7 @@ class SearchGrid:
                 closed[cell] = 1
         closed[s] = 0  # the start is never blocked
         best[s] = 0.0
-        heap = [(h0, h0, s)]
+        heap = [(w * h0, h0, s)]
         push, pop = heapq.heappush, heapq.heappop
         expansions = 0
         while heap:
@@ -241,7 +259,7 @@ class SearchGrid:
                         if a < b:
                             a, b = b, a
                     h = c3 * c + c2 * b + res * a
-                    push(heap, (tentative + h, h, nxt))
+                    push(heap, (tentative + w * h, h, nxt))
         return None, math.inf, expansions
 
     def _unwind(self, parent: list[int], goal: int) -> list[tuple[int, int, int]]:

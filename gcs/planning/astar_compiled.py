@@ -93,6 +93,7 @@ def astar_kernel(
     seen: np.ndarray,
     closed: np.ndarray,
     stamp: int,
+    heuristic_weight: float,
 ) -> tuple[np.ndarray, float, int]:
     """A* from flat padded cell `start` to `goal` (both free; `goal` not blocked).
 
@@ -105,6 +106,7 @@ def astar_kernel(
         resolution_m: cell edge [m] (heuristic scale).
         best, parent, seen, closed: workspaces (S,) float64, int64, int32, int32.
         stamp: this search's stamp (> every stamp used before in `seen` / `closed`).
+        heuristic_weight: f = g + w h (w = 1: optimal A*; w > 1: weighted A*, cost <= w x optimal).
 
     Returns:
         (flat cells start..goal, or empty when no path; path cost [m]; expansions made).
@@ -136,7 +138,7 @@ def astar_kernel(
     heap_f = np.empty(capacity)
     heap_h = np.empty(capacity)
     heap_n = np.empty(capacity, dtype=np.int64)
-    heap_f[0], heap_h[0], heap_n[0] = h0, h0, start
+    heap_f[0], heap_h[0], heap_n[0] = heuristic_weight * h0, h0, start
     size_heap = 1
     best[start] = 0.0
     parent[start] = -1
@@ -194,7 +196,7 @@ def astar_kernel(
                     grown_h[:size_heap] = heap_h[:size_heap]
                     grown_n[:size_heap] = heap_n[:size_heap]
                     heap_f, heap_h, heap_n = grown_f, grown_h, grown_n
-                heap_f[size_heap], heap_h[size_heap], heap_n[size_heap] = tentative + h, h, nxt
+                heap_f[size_heap], heap_h[size_heap], heap_n[size_heap] = tentative + heuristic_weight * h, h, nxt
                 _sift_up(heap_f, heap_h, heap_n, size_heap)
                 size_heap += 1
     if not found:
@@ -215,9 +217,11 @@ def astar_kernel(
 def warm_up() -> float:
     """Compile (or load from numba's cache) the planning kernels on a tiny grid; returns the time it took [s].
 
-    Covers this A* kernel and the corridor kernels (`gcs.planning.corridor_compiled`).
+    Covers this A* kernel, the corridor kernels (`gcs.planning.corridor_compiled`) and the
+    trajectory evaluation (`gcs.planning.trajectory_compiled`).
     """
     from gcs.planning.corridor_compiled import grow_box_kernel, shortcut_kernel
+    from gcs.planning.trajectory import Polynomial
 
     began = time.perf_counter()
     free = np.ones((3, 3, 3), dtype=bool)
@@ -227,4 +231,5 @@ def warm_up() -> float:
     table = np.zeros((4, 4, 4), dtype=np.int32)
     cell = np.ones(3, dtype=np.int64)
     grow_box_kernel(table, cell, cell, cell - 1, cell + 1)
+    Polynomial.hold(np.zeros(3), 0.0).sample(np.zeros(2))
     return time.perf_counter() - began

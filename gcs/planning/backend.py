@@ -26,7 +26,7 @@ import numpy as np
 
 from gcs.planning.corridor import Corridor
 from gcs.planning.grid import PlanningGrid
-from gcs.planning.trajectory import Polynomial, evaluate, minimum_jerk_from_state, trapezoid_durations
+from gcs.planning.trajectory import Polynomial, evaluate_fast, minimum_jerk_from_state, trapezoid_durations
 from gcs.virtual_world.world import World
 
 _LIMIT_SLACK = 1.02
@@ -127,7 +127,7 @@ def fit_in_corridor(
         knots = start_time_s + np.concatenate([[0.0], np.cumsum(durations)])
         t = np.arange(start_time_s, knots[-1], limits.check_dt_s)
         t = np.append(t, knots[-1])
-        p, v, a = (x[:, 0] for x in evaluate(coefficients[None], knots[None], t, derivatives=3))
+        p, v, a = (x[:, 0] for x in evaluate_fast(coefficients[None], knots[None], t, derivatives=3))
         segment = _segment_of(knots, t)
         boxes = corridor.boxes_m[box_of_segment[segment]]
         inside = np.all((p >= boxes[:, 0] - 1e-9) & (p <= boxes[:, 1] + 1e-9), axis=1)

@@ -74,6 +74,8 @@ class PipelineConfig(PlannerConfig):
     """Stretch of the trapezoid time allocation of the back-end [-]."""
     corridor_growth_m: NonNegativeFloat = 1.0
     max_expansions: int = Field(default=150_000, gt=0)
+    heuristic_weight: Annotated[float, Field(ge=1.0, allow_inf_nan=False)] = 1.2
+    """A* heuristic weight w [-]: 1 is optimal A*; w > 1 weighted A* (cost <= w x optimal, far fewer expansions)."""
     goal_tolerance_m: PositiveFloat = 0.2
     stray_threshold_m: PositiveFloat = 1.0
     """Replan from the measured state when the agent is this far from its reference [m]."""
@@ -150,6 +152,7 @@ class PipelinePlanner(Planner):
                 clearance_reference_m=self.config.clearance_reference_m,
                 corridor_growth_m=self.config.corridor_growth_m,
                 max_expansions=self.config.max_expansions,
+                heuristic_weight=self.config.heuristic_weight,
             )
             self._inflation_m = inflation
         return self._search

@@ -57,6 +57,7 @@ class AgentSearch:
         clearance_reference_m: clearance [m] beyond the inflation at which the factor reaches 1.
         corridor_growth_m: box growth limit [m].
         max_expansions: A* expansion budget.
+        heuristic_weight: A* heuristic weight (1: optimal; > 1: weighted A*, cost <= weight x optimal).
     """
 
     def __init__(
@@ -68,6 +69,7 @@ class AgentSearch:
         clearance_reference_m: float,
         corridor_growth_m: float,
         max_expansions: int,
+        heuristic_weight: float = 1.0,
     ) -> None:
         self.world = world
         self.grid = grid
@@ -77,6 +79,7 @@ class AgentSearch:
         self.table = grid.summed_occupancy()
         self.corridor_growth_m = corridor_growth_m
         self.max_expansions = max_expansions
+        self.heuristic_weight = heuristic_weight
 
     def blocked_cells(self, centres_m: np.ndarray, radius_m: float) -> set[int]:
         """Flat padded indices of the cells within `radius_m` [m] of any of the points (K, 3) [m]."""
@@ -120,6 +123,7 @@ class AgentSearch:
             goal_t,  # type: ignore[arg-type]
             max_expansions=self.max_expansions,
             blocked=blocked or frozenset(),
+            heuristic_weight=self.heuristic_weight,
         )
         if path is None:
             why = "search budget exhausted" if expansions > self.max_expansions else "blocked by other agents"

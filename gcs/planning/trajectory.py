@@ -7,7 +7,8 @@ the agent's current velocity and acceleration (a replan must continue the refere
 replaces without a jump), the end is at rest at the goal.
 
 `TrajectoryBank` keeps one such polynomial per agent in padded arrays (N, M_max, 6, 3), so
-the references of all agents at a time come out of one vectorized evaluation.
+the references of all agents at a time come out of one evaluation. `evaluate` is the numpy
+reference; `Polynomial` and `TrajectoryBank` use `evaluate_fast`, its compiled twin.
 """
 
 from __future__ import annotations
@@ -116,6 +117,22 @@ def evaluate(
     return out
 
 
+def evaluate_fast(
+    coefficients: np.ndarray, knots_s: np.ndarray, t: np.ndarray, derivatives: int = 4
+) -> list[np.ndarray]:
+    """`evaluate` by the compiled kernel (`gcs.planning.trajectory_compiled`): same arguments and results
+    (to rounding), without the numpy overhead that dominated the back-end and the conflict checks."""
+    from gcs.planning.trajectory_compiled import evaluate_kernel  # numba loads only where planning runs
+
+    out = evaluate_kernel(
+        np.ascontiguousarray(coefficients, dtype=float),
+        np.ascontiguousarray(knots_s, dtype=float),
+        np.ascontiguousarray(np.atleast_1d(t), dtype=float),
+        int(derivatives),
+    )
+    return list(out)
+
+
 def _falling(k: int, n: int) -> float:
     """k (k - 1) ... (k - n + 1): the n-th derivative factor of u^k (0 when n > k)."""
     if n > k:
@@ -146,7 +163,7 @@ class Polynomial:
 
     def sample(self, t: np.ndarray) -> list[np.ndarray]:
         """Position, velocity, acceleration, jerk at times t (T,) -> four (T, 3) arrays."""
-        return [v[:, 0] for v in evaluate(self.coefficients[None], self.knots_s[None], np.asarray(t, dtype=float))]
+        return [v[:, 0] for v in evaluate_fast(self.coefficients[None], self.knots_s[None], np.asarray(t, dtype=float))]
 
 
 class TrajectoryBank:
@@ -183,17 +200,17 @@ class TrajectoryBank:
 
     def positions(self, t: np.ndarray) -> np.ndarray:
         """Planned positions [m] of all agents at times t (T,) -> (T, N, 3)."""
-        return evaluate(self._coefficients, self._knots, np.asarray(t, dtype=float), derivatives=1)[0]
+        return evaluate_fast(self._coefficients, self._knots, np.asarray(t, dtype=float), derivatives=1)[0]
 
     def sample(self, time_s: float) -> TrajectorySample:
         """References of all agents at one time, arrays (N, 3) and (N,)."""
-        p, v, a, j = (x[0] for x in evaluate(self._coefficients, self._knots, np.array([time_s])))
+        p, v, a, j = (x[0] for x in evaluate_fast(self._coefficients, self._knots, np.array([time_s])))
         return TrajectorySample(position=p, velocity=v, acceleration=a, yaw=self.yaw.copy(), jerk=j)
 
     def sample_times(self, t: np.ndarray) -> TrajectorySample:
         """References of all agents at times t (T,) [s], arrays (T, N, 3) and (T, N), one evaluation."""
         t = np.asarray(t, dtype=float)
-        p, v, a, j = evaluate(self._coefficients, self._knots, t)
+        p, v, a, j = evaluate_fast(self._coefficients, self._knots, t)
         yaw = np.broadcast_to(self.yaw, (t.shape[0], self.count)).copy()
         return TrajectorySample(position=p, velocity=v, acceleration=a, yaw=yaw, jerk=j)
 

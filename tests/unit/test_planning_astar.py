@@ -12,7 +12,10 @@ from scipy.sparse.csgraph import dijkstra
 from gcs.planning.astar import SearchGrid
 from gcs.planning.corridor import build_corridor, grow_box, reference_grow_box, reference_shortcut, shortcut
 from gcs.planning.grid import NEIGHBOUR_OFFSETS, PlanningGrid
-from gcs.planning.trajectory import evaluate, minimum_jerk_from_state
+from gcs.planning.trajectory import evaluate, evaluate_fast, minimum_jerk_from_state
+from gcs.virtual_world.generators import generate_forest
+from gcs.virtual_world.geofence import AxisAlignedBox
+from gcs.virtual_world.world import World
 from gcs.virtual_world.world_file import load_world
 
 pytestmark = pytest.mark.unit
@@ -89,6 +92,59 @@ def test_astar_reports_unreachable_and_blocked(method):
     assert search((0, 2, 0), (4, 2, 0), max_expansions=2)[0] is None  # budget exhausted
 
 
+@pytest.mark.parametrize("weight", [1.2, 2.0])
+@pytest.mark.parametrize("seed", range(8))
+def test_weighted_astar_is_within_its_bound_and_matches_the_reference(seed, weight):
+    """Weighted A* (f = g + w h): a valid path costing at most w x the Dijkstra optimum, same in both searches."""
+    rng = np.random.default_rng(100 + seed)
+    shape = (14, 12, 5)
+    free = rng.random(shape) > 0.35
+    cost = 1.0 + rng.random(shape) * (seed % 3)
+    cells = np.argwhere(free)
+    start, goal = (tuple(int(v) for v in cells[i]) for i in rng.choice(len(cells), 2, replace=False))
+    grid = SearchGrid(free, 0.2, cost)
+    compiled = grid.search(start, goal, heuristic_weight=weight)
+    reference = grid.reference_search(start, goal, heuristic_weight=weight)
+    assert compiled == reference
+    expected = _dijkstra_cost(free, cost, start, goal, 0.2)
+    path, path_cost, _ = compiled
+    if np.isinf(expected):
+        assert path is None
+        return
+    assert path is not None and path[0] == start and path[-1] == goal
+    assert expected - 1e-12 <= path_cost <= weight * expected + 1e-12
+    recomputed = 0.0
+    for a, b in itertools.pairwise(path):
+        step = np.subtract(b, a)
+        assert np.max(np.abs(step)) == 1 and _move_allowed(free, np.array(a), step)
+        recomputed += 0.2 * np.linalg.norm(step) * 0.5 * (cost[a] + cost[b])
+    assert recomputed == pytest.approx(path_cost, rel=1e-9)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_weighted_astar_expands_fewer_cells_in_a_pillar_forest(seed):
+    """The case the weight is for: pillars spanning the height give many near-optimal paths to expand."""
+    bounds = AxisAlignedBox(np.array([-8.0, -4.0, 0.0]), np.array([8.0, 4.0, 3.0]))
+    pillars = generate_forest(np.random.default_rng(seed), area_min_xy_m=(-6.0, -4.0), area_max_xy_m=(6.0, 4.0),
+                              count=8, radius_range_m=(0.15, 0.3), height_range_m=(3.0, 3.0),
+                              min_gap_m=1.2)  # fmt: skip
+    grid = PlanningGrid.build(World(bounds=bounds, cylinders=pillars), resolution_m=0.2, inflation_m=0.35,
+                              min_altitude_m=0.3)  # fmt: skip
+    search = SearchGrid(grid.free, grid.resolution_m)
+    start, goal = (tuple(int(v) for v in grid.index_of(np.array(p))[0]) for p in ([-7.5, 0.3, 1.5], [7.5, -0.5, 1.5]))
+    optimal = search.search(start, goal)  # type: ignore[arg-type]
+    weighted = search.search(start, goal, heuristic_weight=1.2)  # type: ignore[arg-type]
+    assert optimal[0] is not None and weighted[0] is not None
+    assert optimal[1] <= weighted[1] <= 1.2 * optimal[1]
+    assert weighted[2] < 0.5 * optimal[2]
+
+
+def test_weight_below_one_is_rejected():
+    grid = SearchGrid(np.ones((3, 3, 1), dtype=bool), 1.0)
+    with pytest.raises(ValueError, match="heuristic_weight"):
+        grid.search((0, 0, 0), (2, 2, 0), heuristic_weight=0.5)
+
+
 def test_compiled_astar_equals_reference_on_random_grids():
     """Same path cost, path and expansions (ties broken alike), with blocked cells and cost factors;
     repeated searches on one grid also check that the stamped workspaces need no clearing."""
@@ -155,6 +211,25 @@ def test_compiled_corridor_kernels_equal_their_references():
             for got, expected in zip(grow_box(table, low, high, *limits), reference_grow_box(table, low, high, *limits),
                                      strict=True):  # fmt: skip
                 np.testing.assert_array_equal(got, expected)
+
+
+def test_compiled_evaluation_equals_the_numpy_reference():
+    """Padded banks (agents with different segment counts), times before, inside, on and after the knots."""
+    rng = np.random.default_rng(11)
+    agents, segments = 9, 6
+    coefficients = rng.normal(size=(agents, segments, 6, 3))
+    knots = np.full((agents, segments + 1), np.inf)
+    for agent in range(agents):
+        used = int(rng.integers(1, segments + 1))
+        knots[agent, : used + 1] = np.cumsum(rng.uniform(0.05, 2.0, used + 1)) - 1.0
+    t = np.concatenate([rng.uniform(-2.0, 14.0, 300), knots[np.isfinite(knots)]])
+    for derivatives in (1, 3, 4):
+        reference = evaluate(coefficients, knots, t, derivatives=derivatives)
+        compiled = evaluate_fast(coefficients, knots, t, derivatives=derivatives)
+        assert len(compiled) == derivatives
+        for got, expected in zip(compiled, reference, strict=True):
+            assert got.shape == expected.shape == (t.size, agents, 3)
+            np.testing.assert_allclose(got, expected, rtol=1e-12, atol=1e-12 * max(1.0, np.abs(expected).max()))
 
 
 def test_banded_minimum_jerk_solves_the_constraints():
