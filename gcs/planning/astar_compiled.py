@@ -220,8 +220,9 @@ def warm_up() -> float:
     Covers this A* kernel, the corridor kernels (`gcs.planning.corridor_compiled`) and the
     trajectory evaluation (`gcs.planning.trajectory_compiled`).
     """
-    from gcs.planning.corridor_compiled import grow_box_kernel, shortcut_kernel
-    from gcs.planning.trajectory import Polynomial
+    from gcs.planning.corridor_compiled import corridor_cells_kernel, grow_box_kernel, shortcut_kernel
+    from gcs.planning.trajectory import Polynomial, minimum_jerk_fast
+    from gcs.planning.trajectory_compiled import corridor_samples_kernel
 
     began = time.perf_counter()
     free = np.ones((3, 3, 3), dtype=bool)
@@ -231,5 +232,9 @@ def warm_up() -> float:
     table = np.zeros((4, 4, 4), dtype=np.int32)
     cell = np.ones(3, dtype=np.int64)
     grow_box_kernel(table, cell, cell, cell - 1, cell + 1)
+    corridor_cells_kernel(free, table, np.zeros(3), 1.0, np.array([[0, 0, 0], [1, 1, 1], [2, 2, 2]]), 1)
     Polynomial.hold(np.zeros(3), 0.0).sample(np.zeros(2))
+    minimum_jerk_fast(np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]]), np.ones(1), np.zeros(3), np.zeros(3))
+    corridor_samples_kernel(np.zeros((1, 3)), np.zeros(1, dtype=np.int64), np.zeros((1, 2, 3)),
+                            np.zeros((1, 1, 1)), np.zeros(3), 1.0, 0.5, 0.0, 0.0)  # fmt: skip
     return time.perf_counter() - began

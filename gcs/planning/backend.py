@@ -26,7 +26,13 @@ import numpy as np
 
 from gcs.planning.corridor import Corridor
 from gcs.planning.grid import PlanningGrid
-from gcs.planning.trajectory import Polynomial, evaluate_fast, minimum_jerk_from_state, trapezoid_durations
+from gcs.planning.trajectory import (
+    Polynomial,
+    evaluate_fast,
+    minimum_jerk_fast,
+    minimum_jerk_from_state,
+    trapezoid_durations,
+)
 from gcs.virtual_world.world import World
 
 _LIMIT_SLACK = 1.02
@@ -89,6 +95,37 @@ def clear_of_obstacles(
     return clear
 
 
+def _sample_checks(
+    points: np.ndarray,
+    box_of_sample: np.ndarray,
+    corridor: Corridor,
+    min_clearance_m: float,
+    world: World,
+    grid: PlanningGrid | None,
+    skip_corridor: np.ndarray,
+) -> np.ndarray:
+    """Samples (S, 3) [m] inside the corridor (own box, else any box; or skipped) and clear of obstacles -> (S,)."""
+    if grid is None:
+        boxes = corridor.boxes_m[box_of_sample]
+        inside = np.all((points >= boxes[:, 0] - 1e-9) & (points <= boxes[:, 1] + 1e-9), axis=1)
+        outside = ~inside
+        if np.any(outside):  # a sample may also lie in a neighbouring piece's box
+            inside[outside] = corridor.contains(points[outside])
+        return (inside | skip_corridor) & clear_of_obstacles(points, min_clearance_m, world, None)
+    from gcs.planning.trajectory_compiled import corridor_samples_kernel  # the same checks, compiled
+
+    in_corridor, surely_clear = corridor_samples_kernel(
+        np.ascontiguousarray(points), np.ascontiguousarray(box_of_sample, dtype=np.int64), corridor.boxes_m,
+        grid.clearance_m, np.asarray(grid.origin_m, dtype=float), float(grid.resolution_m),
+        _HALF_CELL_DIAGONAL * grid.resolution_m, _BOUND_SLACK_M, float(min_clearance_m),
+    )  # fmt: skip
+    inside = in_corridor | skip_corridor
+    unsure = inside & ~surely_clear  # the exact distance only where it can change the answer
+    if np.any(unsure):
+        inside[unsure] = world.distance(points[unsure]) >= min_clearance_m
+    return inside
+
+
 def fit_in_corridor(
     corridor: Corridor,
     start_velocity: np.ndarray,
@@ -123,19 +160,14 @@ def fit_in_corridor(
         _MIN_DURATION_S,
     )
     for _ in range(limits.max_iterations):
-        coefficients = minimum_jerk_from_state(waypoints, durations, start_velocity, start_acceleration)
+        coefficients = minimum_jerk_fast(waypoints, durations, start_velocity, start_acceleration)
         knots = start_time_s + np.concatenate([[0.0], np.cumsum(durations)])
         t = np.arange(start_time_s, knots[-1], limits.check_dt_s)
         t = np.append(t, knots[-1])
         p, v, a = (x[:, 0] for x in evaluate_fast(coefficients[None], knots[None], t, derivatives=3))
         segment = _segment_of(knots, t)
-        boxes = corridor.boxes_m[box_of_segment[segment]]
-        inside = np.all((p >= boxes[:, 0] - 1e-9) & (p <= boxes[:, 1] + 1e-9), axis=1)
-        outside = ~inside
-        if np.any(outside):  # a sample may also lie in a neighbouring piece's box
-            inside[outside] = corridor.contains(p[outside])
-        inside |= (t - start_time_s < skip_corridor_until_s) | (knots[-1] - t < skip_corridor_last_s)
-        inside &= clear_of_obstacles(p, limits.min_clearance_m, world, grid)
+        skipped = (t - start_time_s < skip_corridor_until_s) | (knots[-1] - t < skip_corridor_last_s)
+        inside = _sample_checks(p, box_of_segment[segment], corridor, limits.min_clearance_m, world, grid, skipped)
         if not np.all(inside):
             bad = np.unique(segment[~inside])
             midpoints = 0.5 * (waypoints[bad] + waypoints[bad + 1])

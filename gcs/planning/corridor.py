@@ -10,8 +10,9 @@ boxes around the path" corridor of Gestelt, in the spirit of Liu et al. 2017 saf
 corridors). Free-ness of a box is one lookup in a 3-D prefix-sum table. Consecutive boxes
 share the waypoint between them, so the corridor is connected.
 
-The shortcut and the box growth run compiled (`gcs.planning.corridor_compiled`); the Python
-versions here (`reference_shortcut`, `reference_grow_box`) are the references they are tested against.
+The shortcut, the seed splitting and the box growth run compiled, in one call
+(`gcs.planning.corridor_compiled`); the Python versions here (`reference_shortcut`,
+`reference_grow_box`, `reference_corridor_cells`) are the references they are tested against.
 """
 
 from __future__ import annotations
@@ -145,6 +146,39 @@ def reference_grow_box(table: np.ndarray, low: np.ndarray, high: np.ndarray, lim
     return low, high
 
 
+def corridor_cells(
+    grid: PlanningGrid, table: np.ndarray, cells: np.ndarray, growth_cells: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Piece ends (K + 1,) into `cells` (P >= 2, 3) and inclusive cell boxes low, high (K, 3) of each piece.
+
+    The shortcut, the seed splitting and the box growth in one compiled call
+    (`corridor_compiled.corridor_cells_kernel`); `reference_corridor_cells` is the Python reference.
+    """
+    from gcs.planning.corridor_compiled import corridor_cells_kernel
+
+    result: tuple[np.ndarray, np.ndarray, np.ndarray] = corridor_cells_kernel(
+        grid.free, table, np.asarray(grid.origin_m, dtype=float), float(grid.resolution_m),
+        np.ascontiguousarray(cells, dtype=np.int64), int(growth_cells),
+    )  # fmt: skip
+    return result
+
+
+def reference_corridor_cells(
+    grid: PlanningGrid, table: np.ndarray, cells: np.ndarray, growth_cells: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """`corridor_cells` from the Python references (`reference_shortcut`, `reference_grow_box`)."""
+    pieces = _seeded_pieces(table, cells, reference_shortcut(grid, cells))
+    upper = np.array(grid.shape) - 1
+    low = np.empty((len(pieces), 3), dtype=np.int64)
+    high = np.empty((len(pieces), 3), dtype=np.int64)
+    for row, (a, b) in enumerate(pieces):
+        seed_low, seed_high = np.minimum(cells[a], cells[b]), np.maximum(cells[a], cells[b])
+        low[row], high[row] = reference_grow_box(table, seed_low, seed_high, np.maximum(seed_low - growth_cells, 0),
+                                                 np.minimum(seed_high + growth_cells, upper))  # fmt: skip
+    ends = np.array([pieces[0][0]] + [b for _, b in pieces], dtype=np.int64)
+    return ends, low, high
+
+
 def build_corridor(
     grid: PlanningGrid,
     cells: np.ndarray,
@@ -167,17 +201,10 @@ def build_corridor(
     table = grid.summed_occupancy() if table is None else table
     if cells.shape[0] == 1:
         cells = np.vstack([cells, cells])
-    keep = shortcut(grid, cells)
-    pieces = _seeded_pieces(table, cells, keep)
     growth = max(0, int(np.floor(max_growth_m / grid.resolution_m)))
-    upper = np.array(grid.shape) - 1
-    boxes = np.empty((len(pieces), 2, 3))
-    for row, (a, b) in enumerate(pieces):
-        low, high = np.minimum(cells[a], cells[b]), np.maximum(cells[a], cells[b])
-        low, high = grow_box(table, low, high, np.maximum(low - growth, 0), np.minimum(high + growth, upper))
-        half = 0.5 * grid.resolution_m
-        boxes[row, 0] = grid.centre_of(low) - half
-        boxes[row, 1] = grid.centre_of(high) + half
-    waypoints = grid.centre_of(cells[[pieces[0][0]] + [b for _, b in pieces]])
+    ends, low, high = corridor_cells(grid, table, cells, growth)
+    half = 0.5 * grid.resolution_m
+    boxes = np.stack([grid.centre_of(low) - half, grid.centre_of(high) + half], axis=1)
+    waypoints = grid.centre_of(cells[ends])
     waypoints[0], waypoints[-1] = start_m, goal_m
     return Corridor(waypoints, boxes)

@@ -99,3 +99,68 @@ def grow_box_kernel(
             else:
                 growing[face] = False
     return low, high
+
+
+@njit(cache=True)
+def corridor_cells_kernel(
+    free: np.ndarray, table: np.ndarray, origin: np.ndarray, resolution_m: float, cells: np.ndarray, growth: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The cell stages of `build_corridor` in one call: shortcut, seed splitting and box growth.
+
+    Args:
+        free: (X, Y, Z) bool free cells; table: their occupied-cell prefix sums (X+1, Y+1, Z+1).
+        origin: centre of cell (0, 0, 0) [m]; resolution_m: cell edge [m].
+        cells: A* path cells (P, 3) int64, P >= 2.
+        growth: how far each box may grow beyond its seed [cells].
+
+    Returns:
+        (ends (K + 1,) int64: indices into `cells` of the piece ends, the first 0;
+        low (K, 3) and high (K, 3) int64: the inclusive cell box of each piece), as
+        `reference_shortcut`, `_seeded_pieces` and `reference_grow_box` give them.
+    """
+    centres = np.empty((cells.shape[0], 3))
+    for p in range(cells.shape[0]):
+        for axis in range(3):
+            centres[p, axis] = origin[axis] + resolution_m * cells[p, axis]
+    keep = shortcut_kernel(free, origin, resolution_m, centres)
+    # Seed splitting, depth first in path order (as the reference's stack): a piece whose seed box holds
+    # an occupied cell is split at its middle path cell.
+    capacity = cells.shape[0]
+    ends = np.empty(capacity, dtype=np.int64)
+    ends[0] = keep[0]
+    count = 1
+    stack_a = np.empty(capacity, dtype=np.int64)
+    stack_b = np.empty(capacity, dtype=np.int64)
+    top = 0
+    for q in range(keep.shape[0] - 1, 0, -1):
+        stack_a[top], stack_b[top] = keep[q - 1], keep[q]
+        top += 1
+    while top > 0:
+        top -= 1
+        a, b = stack_a[top], stack_b[top]
+        x0, y0, z0 = min(cells[a, 0], cells[b, 0]), min(cells[a, 1], cells[b, 1]), min(cells[a, 2], cells[b, 2])
+        x1, y1, z1 = max(cells[a, 0], cells[b, 0]), max(cells[a, 1], cells[b, 1]), max(cells[a, 2], cells[b, 2])
+        if b - a <= 1 or _box_free(table, x0, y0, z0, x1, y1, z1):
+            ends[count] = b
+            count += 1
+            continue
+        middle = (a + b) // 2
+        stack_a[top], stack_b[top] = middle, b
+        stack_a[top + 1], stack_b[top + 1] = a, middle
+        top += 2
+    pieces = count - 1
+    low = np.empty((pieces, 3), dtype=np.int64)
+    high = np.empty((pieces, 3), dtype=np.int64)
+    upper = np.empty(3, dtype=np.int64)
+    for axis in range(3):
+        upper[axis] = free.shape[axis] - 1
+    for piece in range(pieces):
+        a, b = ends[piece], ends[piece + 1]
+        seed_low = np.minimum(cells[a], cells[b])
+        seed_high = np.maximum(cells[a], cells[b])
+        limit_low = np.maximum(seed_low - growth, 0)
+        limit_high = np.minimum(seed_high + growth, upper)
+        grown_low, grown_high = grow_box_kernel(table, seed_low, seed_high, limit_low, limit_high)
+        low[piece] = grown_low
+        high[piece] = grown_high
+    return ends[:count], low, high

@@ -16,7 +16,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg import solve_banded
+from scipy.linalg import get_lapack_funcs, solve_banded
 
 from gcs.control.references.polynomial import COEFFICIENTS, CONTINUOUS_DERIVATIVES, monomial_row
 from gcs.types import TrajectorySample
@@ -73,6 +73,28 @@ def minimum_jerk_from_state(
     put(np.array([size - 2, size - 1]), last, np.stack([_ROWS[1.0, 1] / TM, _ROWS[1.0, 2] / TM**2]))
     solution = solve_banded((_BAND, _BAND), banded, b, check_finite=False)
     return solution.reshape(segments, COEFFICIENTS, 3)
+
+
+def minimum_jerk_fast(
+    waypoints: np.ndarray, durations_s: np.ndarray, start_velocity: np.ndarray, start_acceleration: np.ndarray
+) -> np.ndarray:
+    """`minimum_jerk_from_state` with the banded system built compiled and solved by LAPACK gbsv directly
+    (the solver `solve_banded` calls, without its checks); same arguments and result (M, 6, 3)."""
+    from gcs.planning.trajectory_compiled import BAND, minimum_jerk_system_kernel
+
+    ab, b = minimum_jerk_system_kernel(
+        np.ascontiguousarray(waypoints, dtype=float), np.ascontiguousarray(durations_s, dtype=float),
+        np.ascontiguousarray(start_velocity, dtype=float), np.ascontiguousarray(start_acceleration, dtype=float),
+    )  # fmt: skip
+    _, _, solution, info = _GBSV(BAND, BAND, ab, b, overwrite_ab=True, overwrite_b=True)
+    if info > 0:
+        raise np.linalg.LinAlgError("singular minimum-jerk system (a zero segment duration?)")
+    if info < 0:
+        raise ValueError(f"illegal value in argument {-info} of the LAPACK banded solver")
+    return np.asarray(solution).reshape(durations_s.shape[0], COEFFICIENTS, 3)
+
+
+_GBSV = get_lapack_funcs("gbsv", dtype=np.float64)
 
 
 def trapezoid_durations(lengths_m: np.ndarray, max_speed_m_s: float, max_acceleration_m_s2: float) -> np.ndarray:

@@ -10,9 +10,18 @@ from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
 from gcs.planning.astar import SearchGrid
-from gcs.planning.corridor import build_corridor, grow_box, reference_grow_box, reference_shortcut, shortcut
+from gcs.planning.backend import BackendLimits, fit_in_corridor
+from gcs.planning.corridor import (
+    build_corridor,
+    corridor_cells,
+    grow_box,
+    reference_corridor_cells,
+    reference_grow_box,
+    reference_shortcut,
+    shortcut,
+)
 from gcs.planning.grid import NEIGHBOUR_OFFSETS, PlanningGrid
-from gcs.planning.trajectory import evaluate, evaluate_fast, minimum_jerk_from_state
+from gcs.planning.trajectory import evaluate, evaluate_fast, minimum_jerk_fast, minimum_jerk_from_state
 from gcs.virtual_world.generators import generate_forest
 from gcs.virtual_world.geofence import AxisAlignedBox
 from gcs.virtual_world.world import World
@@ -190,6 +199,34 @@ def test_corridor_contains_the_path_and_is_free():
     assert np.min(world.distance(inside)) >= 0.35 - np.sqrt(3) / 2 * 0.2 - 1e-9
 
 
+def test_backend_checks_with_the_grid_give_the_same_trajectory_as_exact_distances():
+    """The compiled sample checks (corridor boxes + the grid's clearance bound) decide as the numpy checks
+    with exact distances everywhere: the refinement takes the same steps, so the trajectory is identical."""
+    world = load_world("forest")
+    grid = PlanningGrid.build(world, resolution_m=0.2, inflation_m=0.35, min_altitude_m=0.3)
+    search = SearchGrid(grid.free, grid.resolution_m)
+    rng = np.random.default_rng(8)
+    limits = BackendLimits(max_speed_m_s=2.0, max_acceleration_m_s2=3.0, min_clearance_m=0.1)
+    free_cells = np.argwhere(grid.free)
+    fitted = 0
+    for _ in range(6):
+        start, goal = (tuple(int(v) for v in free_cells[i]) for i in rng.choice(len(free_cells), 2, replace=False))
+        path, _, _ = search.search(start, goal, heuristic_weight=1.2)
+        if path is None:
+            continue
+        start_m, goal_m = grid.centre_of(np.array([start, goal]))
+        corridor = build_corridor(grid, np.array(path), start_m, goal_m, max_growth_m=1.0)
+        velocity = rng.normal(size=3)
+        with_grid = fit_in_corridor(corridor, velocity, np.zeros(3), 2.0, limits, world, grid=grid)
+        exact = fit_in_corridor(corridor, velocity, np.zeros(3), 2.0, limits, world, grid=None)
+        assert (with_grid is None) == (exact is None)
+        if with_grid is not None and exact is not None:
+            fitted += 1
+            np.testing.assert_array_equal(with_grid.knots_s, exact.knots_s)
+            np.testing.assert_array_equal(with_grid.coefficients, exact.coefficients)
+    assert fitted >= 3
+
+
 def test_compiled_corridor_kernels_equal_their_references():
     world = load_world("forest")
     grid = PlanningGrid.build(world, resolution_m=0.2, inflation_m=0.35, min_altitude_m=0.3)
@@ -210,6 +247,10 @@ def test_compiled_corridor_kernels_equal_their_references():
             limits = (np.maximum(low - 5, 0), np.minimum(high + 5, upper))
             for got, expected in zip(grow_box(table, low, high, *limits), reference_grow_box(table, low, high, *limits),
                                      strict=True):  # fmt: skip
+                np.testing.assert_array_equal(got, expected)
+        for growth in (0, 5):
+            for got, expected in zip(corridor_cells(grid, table, cells, growth),
+                                     reference_corridor_cells(grid, table, cells, growth), strict=True):  # fmt: skip
                 np.testing.assert_array_equal(got, expected)
 
 
@@ -245,6 +286,9 @@ def test_banded_minimum_jerk_solves_the_constraints():
         np.testing.assert_allclose(v[0], velocity, atol=1e-8)
         np.testing.assert_allclose(a[0], acceleration, atol=1e-8)
         np.testing.assert_allclose(v[-1], 0.0, atol=1e-8)
+        # The compiled build + direct LAPACK solve gives the same coefficients (to rounding).
+        fast = minimum_jerk_fast(waypoints, durations, velocity, acceleration)
+        np.testing.assert_allclose(fast, coefficients, rtol=1e-9, atol=1e-9 * np.abs(coefficients).max())
         # C^4 at interior knots: derivatives from both sides agree.
         before, after = knots[1:-1] - 1e-7, knots[1:-1] + 1e-7
         for left, right in zip(evaluate(coefficients[None], knots[None], before)[1:],
