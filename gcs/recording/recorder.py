@@ -136,10 +136,10 @@ class SessionRecorder:
                 "t": t_s,
                 "ids": ids,
                 "flight_states": list(flight_states),
-                "position": np.round(state.position, POSITION_DECIMALS),
-                "velocity": np.round(state.velocity, POSITION_DECIMALS),
-                "quaternion": np.round(state.quaternion, POSITION_DECIMALS),
-                "body_rates": np.round(state.body_rates, POSITION_DECIMALS),
+                "position": state.position.round(POSITION_DECIMALS),
+                "velocity": state.velocity.round(POSITION_DECIMALS),
+                "quaternion": state.quaternion.round(POSITION_DECIMALS),
+                "body_rates": state.body_rates.round(POSITION_DECIMALS),
             },
         )
         if t_s - self._last_pose_t >= FOXGLOVE_POSE_PERIOD_S:
@@ -153,10 +153,10 @@ class SessionRecorder:
             {
                 "t": t_s,
                 "ids": list(ids),
-                "position": np.round(reference.position, POSITION_DECIMALS),
-                "velocity": np.round(reference.velocity, POSITION_DECIMALS),
-                "acceleration": np.round(reference.acceleration, POSITION_DECIMALS),
-                "yaw": np.round(reference.yaw, POSITION_DECIMALS),
+                "position": reference.position.round(POSITION_DECIMALS),
+                "velocity": reference.velocity.round(POSITION_DECIMALS),
+                "acceleration": reference.acceleration.round(POSITION_DECIMALS),
+                "yaw": np.asarray(reference.yaw, dtype=float).round(POSITION_DECIMALS),
             },
         )
 
@@ -167,9 +167,9 @@ class SessionRecorder:
             {
                 "t": t_s,
                 "ids": list(ids),
-                "thrust": np.round(command.thrust, POSITION_DECIMALS),
-                "quaternion": np.round(command.quaternion, POSITION_DECIMALS),
-                "acceleration": np.round(command.acceleration, POSITION_DECIMALS),
+                "thrust": command.thrust.round(POSITION_DECIMALS),
+                "quaternion": command.quaternion.round(POSITION_DECIMALS),
+                "acceleration": command.acceleration.round(POSITION_DECIMALS),
             },
         )
 
@@ -195,13 +195,11 @@ class SessionRecorder:
 
 
 def _foxglove_poses(t_s: float, state: QuadState) -> dict[str, Any]:
-    q = state.quaternion
+    # One vectorized pass to plain floats (x, y, z, qx, qy, qz, qw rows); only the dict shells are per agent.
+    rows = np.concatenate([state.position, state.quaternion[:, [1, 2, 3, 0]]], axis=1).round(POSITION_DECIMALS)
     poses = [
-        {
-            "position": {"x": float(p[0]), "y": float(p[1]), "z": float(p[2])},
-            "orientation": {"x": float(r[1]), "y": float(r[2]), "z": float(r[3]), "w": float(r[0])},
-        }
-        for p, r in zip(state.position, q, strict=True)
+        {"position": {"x": x, "y": y, "z": z}, "orientation": {"x": qx, "y": qy, "z": qz, "w": qw}}
+        for x, y, z, qx, qy, qz, qw in rows.tolist()
     ]
     stamp = _ns(t_s)
     return {

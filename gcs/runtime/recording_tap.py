@@ -1,11 +1,14 @@
 """`SessionTap`: records a running station into a `SessionRecorder` without slowing its loops.
 
 The station calls the tap after every physics batch and control tick (`Station.taps`), and
-the command dispatcher after every operator command (`CommandDispatcher.listeners`). The
-tap only copies arrays and compares flags on the loop thread; encoding, compression and
-disk writes happen in one writer thread fed by a bounded queue. When the queue is full
-(a disk too slow) messages are dropped and counted; when a write fails (disk full) the
-writer stops and `health()` reports the error: the control loop never blocks or raises.
+the command dispatcher after every operator command (`CommandDispatcher.listeners`). On the
+loop thread the tap only copies arrays and compares flags, and appends them to a deque (no
+lock, no wake-up of another thread per message). One writer thread wakes every
+`WRITE_PERIOD_S`, encodes and writes everything pending, and closes the chunk every half
+`flush_interval_s`, so a crash loses at most about half the flush interval plus one write
+period (0.3 s in `gcs up`, within the 1 s the design allows). When the backlog is full (a
+disk too slow) messages are dropped and counted; when a write fails (disk full) the writer
+stops and `health()` reports the error: the control loop never blocks or raises.
 """
 
 from __future__ import annotations
@@ -14,8 +17,9 @@ import datetime
 import functools
 import logging
 import math
-import queue
 import threading
+import time
+from collections import deque
 from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -31,6 +35,7 @@ from gcs.vehicle import load_vehicle
 from gcs.virtual_world.world_file import WORLD_CONFIG_KIND
 
 if TYPE_CHECKING:
+    from gcs.agents.backend import Fleet
     from gcs.runtime.commands import CommandDispatcher, CommandResult, OperatorCommand
     from gcs.runtime.settings import ServerSettings
     from gcs.runtime.station import Station
@@ -39,10 +44,12 @@ logger = logging.getLogger(__name__)
 
 DEFAULT_STATE_RATE_HZ = 100.0
 """Agent states are recorded at most this often [Hz] (the physics rate decimated)."""
+WRITE_PERIOD_S = 0.05
+"""The writer thread wakes this often [s] and writes what is pending: short batches (~1 ms of work for
+100 agents), so it never holds the GIL long against the control loop, and few wake-ups (not one per message)."""
 QUEUE_LIMIT_MESSAGES = 20_000
 """Writer backlog [messages] (~ 40 s at 100 Hz states + 50 Hz references and setpoints) before dropping."""
-_STOP = object()
-_LABELS = tuple(state.label for state in FlightState)
+_LABELS = np.array([state.label for state in FlightState], dtype=object)
 
 
 def session_path(folder: str | Path, now: datetime.datetime | None = None) -> Path:
@@ -95,10 +102,21 @@ def _mass_kg(vehicle: str) -> float:
         return float("nan")
 
 
-def _copy_state(state: QuadState) -> QuadState:
-    return QuadState(
-        state.position.copy(), state.velocity.copy(), state.quaternion.copy(), state.body_rates.copy(),
-        state.rotor_speeds,
+def _state_copies(fleet: Fleet) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Position, velocity, quaternion and body rates (N, ...) of the whole fleet, as fresh arrays.
+
+    Straight from each backend's state: `Fleet.telemetry` would also gather the flags and
+    rotor speeds the recording does not use, and then still need a copy.
+    """
+    states = [backend.telemetry().state for backend in fleet.backends]
+    if len(states) == 1:
+        s = states[0]
+        return s.position.copy(), s.velocity.copy(), s.quaternion.copy(), s.body_rates.copy()
+    return (
+        np.concatenate([s.position for s in states]),
+        np.concatenate([s.velocity for s in states]),
+        np.concatenate([s.quaternion for s in states]),
+        np.concatenate([s.body_rates for s in states]),
     )
 
 
@@ -120,11 +138,20 @@ class SessionTap:
         self.recorder = recorder
         self.path = recorder.path
         self.state_period_s = 1.0 / state_rate_hz
+        self.flush_period_s = recorder.flush_interval_s / 2
+        """The writer closes the chunk this often [s]: a crash loses about this plus one `WRITE_PERIOD_S`."""
         self.dropped = 0
         self.error = ""
-        self._queue: queue.Queue[Any] = queue.Queue(maxsize=queue_limit)
+        self.loop_cpu_s = 0.0
+        """CPU time the tap spent on the station's loop thread [s] (copies, comparisons)."""
+        self.writer_cpu_s = 0.0
+        """CPU time of the writer thread [s] (encoding, compression, writes)."""
+        self._pending: deque[tuple[Callable[..., None], tuple[Any, ...]]] = deque()
+        self._queue_limit = queue_limit
+        self._stop = threading.Event()
         self._next_state_s = 0.0
         self._ids: list[str] = []
+        self._labels_of: tuple[bytes, list[str]] = (b"", [])
         self._flight: np.ndarray | None = None
         self._link: np.ndarray | None = None
         self._colliding: np.ndarray | None = None
@@ -135,12 +162,13 @@ class SessionTap:
 
     # -- loop thread -------------------------------------------------------------------------
     def _put(self, method: Callable[..., None], *args: Any) -> None:
+        # deque.append is atomic: callers on other threads (commands) need no lock either.
         if self.error:
             return
-        try:
-            self._queue.put_nowait((method, args))
-        except queue.Full:
+        if len(self._pending) >= self._queue_limit:
             self.dropped += 1
+            return
+        self._pending.append((method, args))
 
     def start(self, station: Station, config: dict[str, Any]) -> None:
         """Record the config, the world and who the agents are (call once, before the loops run)."""
@@ -164,35 +192,29 @@ class SessionTap:
         t = station.time_s
         if t + 1e-9 < self._next_state_s:
             return
+        started = time.thread_time()
         # On a fixed grid of station time, so a batch that overshoots one instant does not shift the rest.
         self._next_state_s = (math.floor(t / self.state_period_s + 1e-6) + 1) * self.state_period_s - 1e-9
-        labels = [_LABELS[int(s)] for s in station.flight.states]
-        self._put(self.recorder.record_states, t, self._ids, labels, _copy_state(station.fleet.telemetry().state))
+        self._put(self._write_states, t, station.flight.states.copy(), *_state_copies(station.fleet))
+        self.loop_cpu_s += time.thread_time() - started
 
     def after_control(self, station: Station, time_s: float) -> None:
-        """References, setpoints and the events of this control tick."""
-        reference = station.reference
-        self._put(self.recorder.record_references, time_s, self._ids, TrajectorySample(
-            reference.position.copy(), reference.velocity.copy(), reference.acceleration.copy(),
-            np.asarray(reference.yaw, dtype=float).copy(),
-        ))
-        attitude = station.attitude
-        if attitude is not None:
-            self._put(self.recorder.record_setpoints, time_s, self._ids, AttitudeTarget(
-                thrust=attitude.thrust.copy(), quaternion=attitude.quaternion.copy(), body_rates=attitude.body_rates,
-                acceleration=attitude.acceleration.copy(), torque=attitude.torque,
-            ))
+        """References, setpoints and the events of this control tick (plain array copies; built in the writer)."""
+        started = time.thread_time()
+        r = station.reference
+        self._put(self._write_references, time_s, r.position.copy(), r.velocity.copy(), r.acceleration.copy(),
+                  np.array(r.yaw, dtype=float))
+        a = station.attitude
+        if a is not None:
+            self._put(self._write_setpoints, time_s, a.thrust.copy(), a.quaternion.copy(), a.acceleration.copy())
         self._events(station, time_s)
+        self.loop_cpu_s += time.thread_time() - started
 
     def _events(self, station: Station, time_s: float) -> None:
         flight = station.flight.states
-        if self._flight is not None and not np.array_equal(flight, self._flight):
-            changed = np.flatnonzero(flight != self._flight)
-            self._put(self.recorder.record_event, time_s, "transition", {
-                "agents": [self._ids[i] for i in changed],
-                "from": [_LABELS[int(self._flight[i])] for i in changed],
-                "to": [_LABELS[int(flight[i])] for i in changed],
-            })
+        before = self._flight
+        if before is not None and flight.tobytes() != before.tobytes():
+            self._put(self._write_transition, time_s, before, flight.copy())
         self._flight = flight.copy()
         self._link = self._edges(time_s, station.telemetry.link_ok, self._link, "link_restored", "link_lost")
         colliding = station.collisions.colliding
@@ -206,7 +228,7 @@ class SessionTap:
 
     def _edges(self, time_s: float, flags: np.ndarray, before: np.ndarray | None, rise: str, fall: str) -> np.ndarray:
         """Record which agents' flag went up (`rise`) or down (`fall`) since the last tick."""
-        if before is not None and not np.array_equal(flags, before):
+        if before is not None and flags.tobytes() != before.tobytes():
             for kind, mask in ((rise, flags & ~before), (fall, ~flags & before)):
                 if mask.any():
                     agents = [self._ids[i] for i in np.flatnonzero(mask)]
@@ -232,51 +254,66 @@ class SessionTap:
             "error": self.error,
             "messages": self.recorder.message_count,
             "dropped": self.dropped,
-            "backlog": self._queue.qsize(),
+            "backlog": len(self._pending),
+            "loop_cpu_s": self.loop_cpu_s,
+            "writer_cpu_s": self.writer_cpu_s,
         }
 
     def close(self, timeout_s: float = 10.0) -> None:
-        """Write what is queued, then the footer (idempotent)."""
-        if not self._thread.is_alive():
-            return
-        while True:
-            try:
-                self._queue.put(_STOP, timeout=0.1)
-                break
-            except queue.Full:
-                if not self._thread.is_alive():
-                    return
-        self._thread.join(timeout_s)
+        """Write what is pending, then the footer (idempotent)."""
+        self._stop.set()
+        if self._thread.is_alive():
+            self._thread.join(timeout_s)
 
     # -- writer thread -----------------------------------------------------------------------
+    def _write_states(self, t: float, flight_states: np.ndarray, *arrays: np.ndarray) -> None:
+        key = flight_states.tobytes()
+        if key != self._labels_of[0]:  # the labels change with a transition, not every tick
+            self._labels_of = (key, _LABELS[flight_states].tolist())
+        position, velocity, quaternion, body_rates = arrays
+        state = QuadState(position, velocity, quaternion, body_rates, np.zeros((len(position), 4)))
+        self.recorder.record_states(t, self._ids, self._labels_of[1], state)
+
+    def _write_references(self, t: float, position: np.ndarray, velocity: np.ndarray, acceleration: np.ndarray,
+                          yaw: np.ndarray) -> None:
+        self.recorder.record_references(t, self._ids, TrajectorySample(position, velocity, acceleration, yaw))
+
+    def _write_setpoints(self, t: float, thrust: np.ndarray, quaternion: np.ndarray, acceleration: np.ndarray) -> None:
+        command = AttitudeTarget(thrust=thrust, quaternion=quaternion, body_rates=np.zeros_like(acceleration),
+                                 acceleration=acceleration)
+        self.recorder.record_setpoints(t, self._ids, command)
+
+    def _write_transition(self, t: float, before: np.ndarray, after: np.ndarray) -> None:
+        changed = np.flatnonzero(after != before)
+        self.recorder.record_event(t, "transition", {
+            "agents": [self._ids[i] for i in changed],
+            "from": _LABELS[before[changed]].tolist(),
+            "to": _LABELS[after[changed]].tolist(),
+        })
+
     def _run(self) -> None:
-        recorder = self.recorder
+        recorder, pending = self.recorder, self._pending
+        next_flush = time.monotonic() + self.flush_period_s
         while True:
+            stopping = self._stop.wait(WRITE_PERIOD_S)
+            started = time.thread_time()
             try:
-                item = self._queue.get(timeout=recorder.flush_interval_s)
-            except queue.Empty:
-                item = None
-            try:
-                if item is _STOP:
+                while pending:
+                    method, args = pending.popleft()
+                    method(*args)
+                if stopping:
                     recorder.close()
                     return
-                if item is None:
-                    recorder.flush()  # nothing arrived for a second: still flush what is open
-                    continue
-                method, args = item
-                method(*args)
+                if time.monotonic() >= next_flush:
+                    recorder.flush()
+                    next_flush = time.monotonic() + self.flush_period_s
             except Exception as error:  # disk full, permissions: report, stop writing, keep the loop alive
                 self.error = f"{type(error).__name__}: {error}"
                 logger.error("recording %s failed: %s", self.path, self.error)
-                self._drain()
+                pending.clear()
                 return
-
-    def _drain(self) -> None:
-        while True:
-            try:
-                self._queue.get_nowait()
-            except queue.Empty:
-                return
+            finally:
+                self.writer_cpu_s += time.thread_time() - started
 
 
 def start_recording(settings: ServerSettings, station: Station, dispatcher: CommandDispatcher) -> SessionTap:

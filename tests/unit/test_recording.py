@@ -82,7 +82,12 @@ def test_round_trip_every_state(tmp_path, rng):
     # Foxglove poses are decimated to 20 Hz and use x, y, z, w quaternion fields.
     poses = session.payloads(schemas.FOXGLOVE_POSES)
     assert 35 <= len(poses) <= 45
-    assert poses[0]["poses"][0]["orientation"]["w"] == pytest.approx(states[0].quaternion[0, 0], abs=1e-12)
+    tolerance = 10**-POSITION_DECIMALS / 2 + 1e-12  # rounded like the other channels
+    for message in (poses[0], poses[len(poses) // 2]):
+        k = round((message["timestamp"]["sec"] + message["timestamp"]["nsec"] * 1e-9) / 0.01)
+        got = [[p["position"][a] for a in "xyz"] + [p["orientation"][a] for a in "wxyz"] for p in message["poses"]]
+        want = np.concatenate([states[k].position, states[k].quaternion], axis=1)
+        np.testing.assert_allclose(got, want, rtol=0, atol=tolerance)
 
 
 def test_flushes_at_least_every_interval(tmp_path, rng):
