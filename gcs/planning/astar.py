@@ -145,6 +145,23 @@ class SearchGrid:
         blocked: set[int] | frozenset[int] | np.ndarray = frozenset(),
         heuristic_weight: float = 1.0,
     ) -> tuple[list[tuple[int, int, int]] | None, float, int]:
+        """Optimal path from `start` to `goal` as a list of cells; see `search_cells` (the same search)."""
+        cells, cost, expansions = self.search_cells(
+            start, goal, max_expansions=max_expansions, blocked=blocked, heuristic_weight=heuristic_weight
+        )
+        if cells is None:
+            return None, cost, expansions
+        return [(int(a), int(b), int(c)) for a, b, c in cells.tolist()], cost, expansions
+
+    def search_cells(
+        self,
+        start: tuple[int, int, int],
+        goal: tuple[int, int, int],
+        *,
+        max_expansions: int = 200_000,
+        blocked: set[int] | frozenset[int] | np.ndarray = frozenset(),
+        heuristic_weight: float = 1.0,
+    ) -> tuple[np.ndarray | None, float, int]:
         """Optimal path from `start` to `goal` (unpadded cells), by the compiled kernel.
 
         Args:
@@ -155,8 +172,8 @@ class SearchGrid:
             heuristic_weight: w >= 1; above 1 weighted A* (path cost <= w x optimal, see the module doc).
 
         Returns:
-            (cells from start to goal or None, path cost [m], expansions made); the same as
-            `reference_search` (the same path: ties are broken alike).
+            (cells (P, 3) int64 from start to goal or None, path cost [m], expansions made); the same
+            as `reference_search` (the same path: ties are broken alike).
         """
         _check_weight(heuristic_weight)
         if not (self.free[start] and self.free[goal]):
@@ -186,8 +203,7 @@ class SearchGrid:
             return None, math.inf, int(expansions)
         i, rest = np.divmod(flat_path, self._strides[0])
         j, k = np.divmod(rest, self._strides[1])
-        cells = np.stack([i, j, k], axis=1) - 1
-        return [(int(a), int(b), int(c)) for a, b, c in cells.tolist()], float(cost), int(expansions)
+        return np.stack([i, j, k], axis=1) - 1, float(cost), int(expansions)
 
     def reference_search(
         self,

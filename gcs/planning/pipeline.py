@@ -54,6 +54,8 @@ _URGENCY_CONFLICT, _URGENCY_NEW_GOAL, _URGENCY_STRAYED, _URGENCY_RETRY, _NOT_NEE
 _REPLAN_ESTIMATE_WEIGHT = 0.2
 """Weight of the newest replan in the running mean replan time used by the budget [-]."""
 _QUEUED = "queued for replanning (planning budget)"
+_CULL_SLACK_M2 = 1e-9
+"""Rounding allowance of the swept-box cull in the conflict check [m^2]."""
 
 
 class PipelineConfig(PlannerConfig):
@@ -113,6 +115,8 @@ class PipelinePlanner(Planner):
         self._search: AgentSearch | None = None
         self._inflation_m = -1.0
         self._bank: TrajectoryBank | None = None
+        self._horizon_cache: tuple[np.ndarray, np.ndarray] | None = None
+        """This update's horizon times (T,) [s] and planned positions (T, N, 3) [m] (see `_conflicts`)."""
         self._status = np.full(count, PlanStatus.IDLE, dtype=np.int64)
         self._messages = [""] * count
         self._goal = np.full((count, 3), np.nan)
@@ -176,30 +180,60 @@ class PipelinePlanner(Planner):
         return time_s + np.arange(0.0, self.config.conflict_horizon_s, self.config.conflict_dt_s)
 
     def _conflicts(self, inputs: PlanningInput, stationary: np.ndarray, planned: np.ndarray) -> np.ndarray:
-        """(N, N) bool: agent i's trajectory comes too close to agent j's, and i must yield to j."""
+        """(N, N) bool: agent i's trajectory comes too close to agent j's, and i must yield to j.
+
+        Only pairs whose swept bounding boxes over the horizon come within the pair's limit are
+        compared sample by sample (a spatial cull; the others cannot come that close), so the cost
+        grows with the number of nearby pairs rather than N^2 T. The planned positions over the
+        horizon are kept for this update's candidate checks (`_candidate_conflicts`).
+        """
         assert self._bank is not None
         times = self._horizon(inputs.time_s)
         positions = planned[None] if times.size == 0 else self._bank.positions(times)  # (T, N, 3)
-        difference = positions[:, :, None, :] - positions[:, None, :, :]
-        gap = np.einsum("tijk,tijk->tij", difference, difference)  # squared distances [m^2], (T, N, N)
-        limit = np.square(inputs.radius[:, None] + inputs.radius[None, :] + self.config.inter_agent_margin_m)
-        already_close = gap[0] < limit
-        index = np.arange(self.count)
-        yields = (index[None, :] < index[:, None]) | stationary[None, :]
-        soon = (times - inputs.time_s < self.config.yield_window_s)[:, None, None]
+        self._horizon_cache = (times, positions)
+        reach = inputs.radius[:, None] + inputs.radius[None, :] + self.config.inter_agent_margin_m
+        low, high = positions.min(axis=0), positions.max(axis=0)  # (N, 3) swept boxes [m]
+        box_gap = np.maximum(0.0, np.maximum(low[None, :, :] - high[:, None, :], low[:, None, :] - high[None, :, :]))
+        near = np.einsum("ijk,ijk->ij", box_gap, box_gap) <= np.square(reach) + _CULL_SLACK_M2
+        np.fill_diagonal(near, False)
+        first, second = np.nonzero(near)
+        result = np.zeros((self.count, self.count), dtype=bool)
+        if first.size == 0:
+            return result
+        difference = positions[:, first] - positions[:, second]  # (T, P, 3)
+        gap = np.einsum("tpk,tpk->tp", difference, difference)  # squared distances [m^2]
+        limit = np.square(reach[first, second])
+        yields = (second < first) | stationary[second]
+        soon = (times - inputs.time_s < self.config.yield_window_s)[:, None]
         close = (gap < limit) & (yields[None] | soon)
-        return np.any(close[1:], axis=0) & ~already_close & (index[:, None] != index[None, :])
+        result[first, second] = np.any(close[1:], axis=0) & ~(gap[0] < limit)
+        return result
+
+    def _horizon_positions(self, time_s: float) -> tuple[np.ndarray, np.ndarray]:
+        """Horizon times (T,) [s] and all planned positions (T, N, 3) [m], kept up to date within an update."""
+        assert self._bank is not None
+        if self._horizon_cache is None or self._horizon_cache[0][0] != time_s:
+            times = self._horizon(time_s)
+            self._horizon_cache = (times, self._bank.positions(times))
+        return self._horizon_cache
+
+    def _broadcast(self, agent: int, polynomial: Polynomial) -> None:
+        """Publish one agent's new trajectory (the bank, and this update's horizon positions)."""
+        assert self._bank is not None
+        self._bank.set(agent, polynomial)
+        if self._horizon_cache is not None:
+            times, positions = self._horizon_cache
+            positions[:, agent] = polynomial.sample(times)[0]
 
     def _candidate_conflicts(
         self, agent: int, polynomial: Polynomial, inputs: PlanningInput, stationary: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray]:
         """Agents (K,) the candidate conflicts with and the times [s] (K,) of the first conflict."""
-        assert self._bank is not None
-        times = self._horizon(inputs.time_s)
+        times, others = self._horizon_positions(inputs.time_s)  # (T,), (T, N, 3)
         own = polynomial.sample(times)[0]  # (T, 3)
-        others = self._bank.positions(times)  # (T, N, 3)
-        gap = np.linalg.norm(others - own[:, None, :], axis=-1)
-        limit = inputs.radius[agent] + inputs.radius + self.config.inter_agent_margin_m
+        difference = others - own[:, None, :]
+        gap = np.einsum("tnk,tnk->tn", difference, difference)  # squared distances [m^2], (T, N)
+        limit = np.square(inputs.radius[agent] + inputs.radius + self.config.inter_agent_margin_m)
         index = np.arange(self.count)
         relevant = ((index < agent) | stationary) & (index != agent)
         soon = (times - inputs.time_s < self.config.yield_window_s)[:, None] & (index != agent)
@@ -215,11 +249,12 @@ class PipelinePlanner(Planner):
         p, v, a = start
         others = np.flatnonzero(stationary & (np.arange(self.count) != agent))
         keep_out = radius + inputs.radius[others] + self.config.inter_agent_margin_m if others.size else np.zeros(0)
-        blocked: set[int] = set()
+        pieces = [np.zeros(0, dtype=np.int64)]
         # An agent already inside the keep-out of a holding one is let out (not walled in).
         walls = np.linalg.norm(inputs.position[others] - p, axis=1) > keep_out + search.grid.resolution_m
         for r in np.unique(keep_out[walls]):  # one call per distinct keep-out radius (usually one)
-            blocked |= search.blocked_cells(inputs.position[others[walls & (keep_out == r)]], float(r))
+            pieces.append(search.blocked_cells(inputs.position[others[walls & (keep_out == r)]], float(r)))
+        blocked = np.concatenate(pieces)
         goal = self._goal[agent]
         factors = (self.config.time_factor, *(self.config.time_factor * f for f in self.config.retime_factors))
         outcome = search.plan(p, v, a, inputs.time_s, goal, self._limits(radius, factors[0]), blocked)
@@ -239,12 +274,13 @@ class PipelinePlanner(Planner):
                 candidate, slowed = retimed, True
                 hit, when = self._candidate_conflicts(agent, candidate, inputs, stationary)
         if hit.size and self.config.detour:
-            detour_blocked = set(blocked)
+            detour_pieces = [blocked]
             for j, t_hit in zip(hit, when, strict=True):
                 window = np.linspace(t_hit - 1.0, t_hit + 1.0, 9)
-                predicted = self._bank.positions(np.maximum(window, inputs.time_s))[:, j]
+                predicted = self._bank.polynomial(int(j)).sample(np.maximum(window, inputs.time_s))[0]
                 r = radius + float(inputs.radius[j]) + self.config.inter_agent_margin_m
-                detour_blocked |= search.blocked_cells(predicted, r)
+                detour_pieces.append(search.blocked_cells(predicted, r))
+            detour_blocked = np.concatenate(detour_pieces)
             detour = search.plan(p, v, a, inputs.time_s, goal, self._limits(radius, factors[0]), detour_blocked)
             if detour.polynomial is not None:
                 d_hit, _ = self._candidate_conflicts(agent, detour.polynomial, inputs, stationary)
@@ -254,7 +290,7 @@ class PipelinePlanner(Planner):
             names = ", ".join(str(int(j)) for j in hit)
             self._stop(agent, inputs, start, PlanStatus.TRACKING, f"waiting for agent(s) {names}")
             return
-        self._bank.set(agent, candidate)
+        self._broadcast(agent, candidate)
         self._status[agent] = PlanStatus.TRACKING
         self._messages[agent] = ""
         self._retry_at_s[agent] = np.inf
@@ -266,9 +302,9 @@ class PipelinePlanner(Planner):
         assert self._bank is not None
         p, v, a = start
         if float(np.linalg.norm(v)) < 1e-3:
-            self._bank.set(agent, Polynomial.hold(p, inputs.time_s))
+            self._broadcast(agent, Polynomial.hold(p, inputs.time_s))
         else:
-            self._bank.set(agent, braking(p, v, a, inputs.time_s, self.config.max_acceleration_m_s2))
+            self._broadcast(agent, braking(p, v, a, inputs.time_s, self.config.max_acceleration_m_s2))
         self._status[agent] = status
         self._messages[agent] = message or _STOPPED
         self._retry_at_s[agent] = inputs.time_s + self.config.retry_interval_s
@@ -276,7 +312,7 @@ class PipelinePlanner(Planner):
 
     def _hold(self, agent: int, position: np.ndarray, time_s: float, status: int, message: str) -> None:
         assert self._bank is not None
-        self._bank.set(agent, Polynomial.hold(position, time_s))
+        self._broadcast(agent, Polynomial.hold(position, time_s))
         self._status[agent] = status
         self._messages[agent] = message
         self._retry_at_s[agent] = np.inf
@@ -299,6 +335,7 @@ class PipelinePlanner(Planner):
             self._bank = TrajectoryBank(inputs.position, t)
             self._bank.yaw = np.asarray(inputs.yaw, dtype=float).copy()
         self._ensure_search(inputs.radius)
+        self._horizon_cache = None  # filled by the conflict check below, after the goal and status changes
         bank = self._bank
         static = inputs.static if inputs.static.size else np.zeros(self.count, dtype=bool)
         controlled = np.asarray(inputs.active, dtype=bool) & ~static

@@ -80,21 +80,30 @@ class AgentSearch:
         self.corridor_growth_m = corridor_growth_m
         self.max_expansions = max_expansions
         self.heuristic_weight = heuristic_weight
+        self._ball_cache: dict[float, np.ndarray] = {}
 
-    def blocked_cells(self, centres_m: np.ndarray, radius_m: float) -> set[int]:
-        """Flat padded indices of the cells within `radius_m` [m] of any of the points (K, 3) [m]."""
+    def _ball_offsets(self, radius_m: float) -> np.ndarray:
+        """Cell steps (K, 3) within `radius_m` [m] (plus half a cell) of a cell, cached per radius."""
+        offsets = self._ball_cache.get(radius_m)
+        if offsets is None:
+            resolution = self.grid.resolution_m
+            reach = int(np.ceil(radius_m / resolution))
+            span = np.arange(-reach, reach + 1)
+            steps = np.stack(np.meshgrid(span, span, span, indexing="ij"), axis=-1).reshape(-1, 3)
+            steps = steps[np.linalg.norm(steps, axis=1) * resolution <= radius_m + 0.5 * resolution]
+            self._ball_cache[radius_m] = offsets = steps
+        return offsets
+
+    def blocked_cells(self, centres_m: np.ndarray, radius_m: float) -> np.ndarray:
+        """Flat padded indices (int64, may repeat) of the cells within `radius_m` [m] of any point (K, 3) [m]."""
         if centres_m.size == 0:
-            return set()
+            return np.zeros(0, dtype=np.int64)
         grid = self.grid
-        reach = int(np.ceil(radius_m / grid.resolution_m))
-        span = np.arange(-reach, reach + 1)
-        offsets = np.stack(np.meshgrid(span, span, span, indexing="ij"), axis=-1).reshape(-1, 3)
-        offsets = offsets[np.linalg.norm(offsets, axis=1) * grid.resolution_m <= radius_m + 0.5 * grid.resolution_m]
-        cells = (grid.index_of(centres_m)[:, None, :] + offsets[None]).reshape(-1, 3)
+        cells = (grid.index_of(centres_m)[:, None, :] + self._ball_offsets(float(radius_m))[None]).reshape(-1, 3)
         inside = np.all((cells >= 0) & (cells < np.array(grid.shape)), axis=1)
         cells = cells[inside] + 1
         sxy, sz = self.search_grid._strides
-        return set((cells[:, 0] * sxy + cells[:, 1] * sz + cells[:, 2]).tolist())
+        return cells @ np.array([sxy, sz, 1], dtype=np.int64)
 
     def plan(
         self,
@@ -104,9 +113,12 @@ class AgentSearch:
         start_time_s: float,
         goal: np.ndarray,
         limits: BackendLimits,
-        blocked: set[int] | None = None,
+        blocked: np.ndarray | None = None,
     ) -> SearchOutcome:
-        """Plan from a moving state (3,) each [m, m/s, m/s^2; ENU] at `start_time_s` to rest at `goal` (3,)."""
+        """Plan from a moving state (3,) each [m, m/s, m/s^2; ENU] at `start_time_s` to rest at `goal` (3,).
+
+        `blocked`: flat padded cells (int64) occupied for this search only (other agents).
+        """
         grid = self.grid
         start = _free_cell(grid, position, START_SEARCH_CELLS, limits.check_dt_s)
         if start is None:
@@ -118,17 +130,16 @@ class AgentSearch:
         start_t, goal_t = tuple(int(v) for v in start_cell), tuple(int(v) for v in goal_cell)
         if grid.component[start_t] != grid.component[goal_t]:
             return SearchOutcome(None, PlanStatus.NO_PATH, "goal unreachable: no free connection from the start")
-        path, _, expansions = self.search_grid.search(
+        cells, _, expansions = self.search_grid.search_cells(
             start_t,  # type: ignore[arg-type]
             goal_t,  # type: ignore[arg-type]
             max_expansions=self.max_expansions,
-            blocked=blocked or frozenset(),
+            blocked=np.zeros(0, dtype=np.int64) if blocked is None else blocked,
             heuristic_weight=self.heuristic_weight,
         )
-        if path is None:
+        if cells is None:
             why = "search budget exhausted" if expansions > self.max_expansions else "blocked by other agents"
             return SearchOutcome(None, PlanStatus.NO_PATH, f"no path to the goal ({why})")
-        cells = np.array(path)
         corridor = build_corridor(grid, cells, position, goal, max_growth_m=self.corridor_growth_m, table=self.table)
         polynomial = fit_in_corridor(
             corridor,

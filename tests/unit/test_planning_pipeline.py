@@ -7,6 +7,7 @@ import pytest
 
 from gcs.config_files import ConfigError
 from gcs.planning import PlanningInput, PlanStatus, available_planners, load_planner_config, make_planner
+from gcs.planning.trajectory import Polynomial, minimum_jerk_from_state
 from gcs.virtual_world.geofence import AxisAlignedBox
 from gcs.virtual_world.primitives import Boxes
 from gcs.virtual_world.world import World
@@ -141,3 +142,34 @@ def test_update_budget_spreads_replans_over_updates(forest):
     assert np.all(update.status == PlanStatus.TRACKING)
     with pytest.raises(ValueError, match="budget"):
         planner.set_update_budget(0.0)
+
+
+def test_culled_conflict_check_equals_the_all_pairs_check():
+    """The swept-box cull only skips pairs that cannot conflict: the result equals comparing every pair."""
+    bounds = AxisAlignedBox(np.array([-10.0, -10.0, 0.0]), np.array([10.0, 10.0, 3.0]))
+    n = 16
+    planner = make_planner("pipeline", World(bounds=bounds), count=n)
+    rng = np.random.default_rng(4)
+    start = np.column_stack([rng.uniform(-8, 8, n), rng.uniform(-8, 8, n), np.full(n, 1.5)])
+    goal = start[rng.permutation(n)] + np.array([0.0, 0.0, 0.3])
+    planner.update(_inputs(0.0, start, goal))
+    for agent in range(n):  # straight crossing flights that ignore each other (some must conflict)
+        waypoints = np.stack([start[agent], goal[agent]])
+        coefficients = minimum_jerk_from_state(waypoints, np.array([6.0]), np.zeros(3), np.zeros(3))
+        planner._bank.set(agent, Polynomial(coefficients, np.array([0.5, 6.5])))
+    inputs = _inputs(1.0, start, goal)
+    checked = 0
+    for stationary in (np.zeros(n, dtype=bool), rng.random(n) < 0.3):
+        culled = planner._conflicts(inputs, stationary, start)
+        times = planner._horizon(1.0)
+        positions = planner._bank.positions(times)
+        gap = np.sum(np.square(positions[:, :, None] - positions[:, None, :]), axis=-1)  # (T, N, N)
+        limit = np.square(2 * RADIUS_M + planner.config.inter_agent_margin_m)
+        index = np.arange(n)
+        yields = (index[None, :] < index[:, None]) | stationary[None, :]
+        soon = (times - 1.0 < planner.config.yield_window_s)[:, None, None]
+        close = (gap < limit) & (yields[None] | soon)
+        expected = np.any(close[1:], axis=0) & ~(gap[0] < limit) & (index[:, None] != index[None, :])
+        np.testing.assert_array_equal(culled, expected)
+        checked += int(expected.sum())
+    assert checked > 0  # the crossing plans do give conflicts to find
