@@ -31,6 +31,7 @@ physical:                # the mavlink agents (docs/user-guide.md, "Physical age
   emulate: true          # start the PX4 emulator + mocap emulator (a child process) on loopback ports
   agents: []             # [{url, system_id, rigid_body}] per agent; empty = system ids 1..N, phys-<i>, url auto
   setpoints: position    # position (SET_POSITION_TARGET_LOCAL_NED) or attitude (SET_ATTITUDE_TARGET)
+  drag_feedforward: true # position setpoints: + nominal rotor drag at the reference velocity (PX4 has no drag model)
   link:
     heartbeat_timeout_s: 1.5   # no HEARTBEAT for this long -> link_lost [s]
     setpoint_rate_hz: 50       # offboard stream [Hz]

@@ -3,9 +3,14 @@
 Physical agents: telemetry snapshots -> agent states; the controller's output -> the
 offboard setpoint stream (position targets from the reference, or attitude targets from
 the attitude command); arm / disarm / motors_off -> acknowledged MAVLink commands;
-heartbeat timeout -> `link_ok` False. OFFBOARD is requested (after the link's warm-up
-stream) the first time an armed agent is asked to fly. Vehicle-side events (failsafe,
-status text, link loss) are kept in `events` for the station and the UI.
+heartbeat timeout -> `link_ok` False. Position targets carry, as acceleration feed-forward,
+the reference acceleration minus the rotor drag the reference motion meets (Gestelt eq. 4,
+as RPT compensates it for virtual agents): PX4's position controller has no drag model, so
+without it the velocity integrator has to learn the drag during the flight (the vehicle lags
+its broadcast trajectory) and unlearn it at the end (it overshoots the goal). OFFBOARD is
+requested (after the link's warm-up stream) the first time an armed agent is asked to fly.
+Vehicle-side events (failsafe, status text, link loss) are kept in `events` for the station
+and the UI.
 """
 
 from __future__ import annotations
@@ -20,6 +25,8 @@ from typing import Literal
 import numpy as np
 
 from gcs.agents.backend import AgentBackend, MotorMode, Telemetry
+from gcs.control.rpt import rotor_drag_acceleration
+from gcs.geometry import attitude_from_acceleration
 from gcs.mavlink_link.commands import CommandResult
 from gcs.mavlink_link.link import LinkEvent, MavlinkLink
 from gcs.mavlink_link.protocol import MAV, OFFBOARD
@@ -41,6 +48,9 @@ class MavlinkBackend(AgentBackend):
         own_link: close the link with the backend.
         initial_positions_m: (N, 3) [m; ENU] reported until a vehicle's first position arrives
             (default: the origin).
+        drag_1_s: mass-normalised rotor drag (d_x, d_y) [1/s] per agent (N, 2) (the nominal vehicle's
+            `hover_drag_coefficient_1_s`) compensated in the acceleration feed-forward of position
+            targets; None sends the reference acceleration alone.
     """
 
     name = "mavlink"
@@ -55,6 +65,7 @@ class MavlinkBackend(AgentBackend):
         thrust_scale: ThrustScale | None = None,
         own_link: bool = False,
         initial_positions_m: np.ndarray | None = None,
+        drag_1_s: np.ndarray | None = None,
     ) -> None:
         if setpoints == "attitude" and thrust_scale is None:
             raise ValueError("attitude setpoints need a thrust_scale (vehicle max thrust or hover throttle)")
@@ -64,6 +75,7 @@ class MavlinkBackend(AgentBackend):
         self.thrust_scale = thrust_scale
         self._own_link = own_link
         n = len(self.system_ids)
+        self.drag_1_s = None if drag_1_s is None else np.broadcast_to(np.asarray(drag_1_s, dtype=float), (n, 2))
         self._motors_off_at = np.full(n, np.nan)
         self._offboard_requested = np.zeros(n, dtype=bool)
         self._last_position = np.zeros((n, 3))
@@ -114,8 +126,17 @@ class MavlinkBackend(AgentBackend):
         state = QuadState(position, velocity, quaternion, rates, np.zeros((n, 4)))
         return Telemetry(state, on_ground, link_ok, ~armed, self._motors_off_at.copy())
 
+    def feedforward_acceleration(self, reference: TrajectorySample) -> np.ndarray:
+        """Acceleration feed-forward of position targets [m/s^2; ENU] (N, 3): a_r - a_drag(V_r)."""
+        if self.drag_1_s is None:
+            return reference.acceleration
+        # d_x = d_y makes the drag nearly independent of the heading: an unset (NaN) yaw counts as east.
+        _, rotation = attitude_from_acceleration(reference.acceleration, np.nan_to_num(reference.yaw))
+        return reference.acceleration - rotor_drag_acceleration(rotation, self.drag_1_s, reference.velocity)
+
     def send_setpoints(self, attitude: AttitudeTarget, reference: TrajectorySample, mode: np.ndarray) -> None:
         snapshots = self.link.snapshots()
+        acceleration = self.feedforward_acceleration(reference) if self.setpoints == "position" else None
         for i, system_id in enumerate(self.system_ids):
             snap = snapshots.get(system_id)
             if snap is None or not snap.link_ok:
@@ -129,9 +150,8 @@ class MavlinkBackend(AgentBackend):
                 self.link.set_attitude_target(system_id, attitude.quaternion[i], thrust, attitude.body_rates[i])
             else:
                 yaw = float(reference.yaw[i]) if math.isfinite(float(reference.yaw[i])) else math.nan
-                self.link.set_position_target(
-                    system_id, reference.position[i], reference.velocity[i], reference.acceleration[i], yaw
-                )
+                feedforward = reference.acceleration[i] if acceleration is None else acceleration[i]
+                self.link.set_position_target(system_id, reference.position[i], reference.velocity[i], feedforward, yaw)
             if mode[i] == MotorMode.FLY and snap.armed and snap.mode != OFFBOARD:
                 with self._lock:
                     request = not self._offboard_requested[i]

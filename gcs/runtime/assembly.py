@@ -171,7 +171,8 @@ def build(
     if n_mavlink:
         attitude = settings.physical.setpoints == "attitude"
         scale = ThrustScale(max_thrust_n=float(params.max_thrust[0])) if attitude else None
-        physical = build_physical(settings.physical, n_mavlink, positions[:n_mavlink], scale, clock)
+        drag = np.array([config.hover_drag_coefficient_1_s for config in configs[:n_mavlink]])
+        physical = build_physical(settings.physical, n_mavlink, positions[:n_mavlink], scale, clock, drag)
         backends.append(physical.backend)
     simulator = None
     if n_mavlink < len(agents):

@@ -144,6 +144,7 @@ def build_physical(
     start_positions_m: np.ndarray,
     thrust_scale: ThrustScale | None,
     clock: Callable[[], float] = time.monotonic,
+    drag_1_s: np.ndarray | None = None,
 ) -> PhysicalAgents:
     """The physical agents' backend and parts, not started (see `PhysicalAgents.start`).
 
@@ -153,6 +154,8 @@ def build_physical(
         start_positions_m: (count, 3) start positions [m; ENU].
         thrust_scale: for attitude setpoints (None for position setpoints).
         clock: monotonic time [s].
+        drag_1_s: (count,) mass-normalised rotor drag of each agent's nominal vehicle [1/s], compensated in
+            the position setpoints' acceleration feed-forward when `settings.drag_feedforward` (None: not).
     """
     agents = physical_agent_configs(settings, count)
     urls: list[str] = []
@@ -169,6 +172,9 @@ def build_physical(
         thrust_scale=thrust_scale,
         own_link=True,
         initial_positions_m=start_positions_m,
+        drag_1_s=np.repeat(np.asarray(drag_1_s, dtype=float)[:, None], 2, axis=1)
+        if drag_1_s is not None and settings.drag_feedforward
+        else None,
     )
     backend = PhysicalBackend(
         mavlink,

@@ -78,5 +78,9 @@ class PhysicalSettings(StrictModel):
     link: LinkConfig = LinkConfig()
     """Link settings (heartbeat timeout, setpoint rate, e-stop level, mocap message); `connections` unused."""
     setpoints: Literal["position", "attitude"] = "position"
+    drag_feedforward: bool = True
+    """Position setpoints: add the rotor drag of the agents' nominal vehicle at the reference velocity
+    to the acceleration feed-forward (Gestelt eq. 4, as RPT does for virtual agents). Off, PX4's
+    velocity integrator learns the drag in flight: the vehicle lags its trajectory and overshoots the goal."""
     mocap: MocapSettings = MocapSettings()
     emulator: EmulatorSettings = EmulatorSettings()
