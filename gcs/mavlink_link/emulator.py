@@ -6,7 +6,7 @@ talks to it. One process hosts many vehicles: one receiver thread (a selector ov
 sockets) queues messages, one loop thread runs on absolute deadlines at `control_rate_hz`:
 it handles the queue (PX4 behaviour in `Px4Behaviour`), runs the PX4-like position
 controller, steps the vectorized simulator in real time and sends telemetry at PX4 rates.
-Faults (latency, packet loss, link drop) are injected at the socket boundary.
+Faults (latency, packet loss, link drop, uplink drop) are injected at the socket boundary.
 """
 
 from __future__ import annotations
@@ -98,6 +98,7 @@ class _Endpoint:
     decoder: FrameDecoder
     stats: ConnectionStats
     link_down: bool = False
+    uplink_down: bool = False
 
 
 class VehicleEmulator:
@@ -183,6 +184,11 @@ class VehicleEmulator:
         """Drop (True) or restore (False) all traffic of vehicle `index` (a radio link cut)."""
         self.endpoints[index].link_down = down
 
+    def set_uplink_down(self, index: int, down: bool) -> None:
+        """Drop (True) or restore (False) what the ground station sends to vehicle `index`, while its
+        telemetry still comes down (a one-way radio fault: the offboard stream stops reaching it)."""
+        self.endpoints[index].uplink_down = down
+
     def now_s(self) -> float:
         """Time since boot [s]."""
         return time.monotonic() - self._t0
@@ -200,7 +206,7 @@ class VehicleEmulator:
                     data, address = endpoint.sock.recvfrom(65_535)
                 except OSError:
                     continue
-                if self._lost(endpoint):
+                if endpoint.uplink_down or self._lost(endpoint):
                     continue
                 endpoint.stats.datagrams += 1
                 messages = endpoint.decoder.decode(data, address)

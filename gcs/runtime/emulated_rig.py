@@ -4,7 +4,7 @@
 (`python -m gcs.runtime.emulated_rig CONFIG_JSON`): its physics, PX4 behaviour and mocap
 run on their own CPU and GIL, and talk to the server only over loopback UDP, as real
 drones and a real mocap system would. `in_process` runs the same parts as threads of the
-server (quicker to debug). Faults for tests and demos (radio link drop, mocap dropout) go
+server (quicker to debug). Faults for tests and demos (radio link drop, uplink drop, mocap dropout) go
 to the child as JSON lines on its stdin; the child exits when its stdin closes, so it never
 outlives the server.
 """
@@ -54,10 +54,12 @@ class RigParts:
         return self
 
     def control(self, request: dict[str, Any]) -> None:
-        """Apply one fault request: {"op": "link_down", "index": i, "down": bool} or
+        """Apply one fault request: {"op": "link_down" | "uplink_down", "index": i, "down": bool} or
         {"op": "mocap_dropout", "rigid_body": name, "on": bool}."""
         if request["op"] == "link_down":
             self.vehicles.set_link_down(int(request["index"]), bool(request["down"]))
+        elif request["op"] == "uplink_down":
+            self.vehicles.set_uplink_down(int(request["index"]), bool(request["down"]))
         elif request["op"] == "mocap_dropout":
             names = self.mocap.forced_dropouts
             if request["on"]:
@@ -130,6 +132,11 @@ class EmulatedRig:
     def set_link_down(self, index: int, down: bool) -> None:
         """Cut (True) or restore (False) the radio link of emulated vehicle `index`: no heartbeats."""
         self._request({"op": "link_down", "index": index, "down": down})
+
+    def set_uplink_down(self, index: int, down: bool) -> None:
+        """Cut (True) or restore (False) the ground-to-vehicle direction only: telemetry still arrives,
+        the offboard setpoints and commands do not (the vehicle's offboard-loss failsafe follows)."""
+        self._request({"op": "uplink_down", "index": index, "down": down})
 
     def set_mocap_dropout(self, rigid_body: str, on: bool) -> None:
         """Hide (True) or show again (False) one rigid body from the emulated mocap system."""

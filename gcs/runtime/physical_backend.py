@@ -7,6 +7,9 @@ estimate is used while mocap is silent). Each pose is also forwarded to its vehi
 at most `forward_rate_hz`. A mocap dropout longer than the hold time makes the agent
 hold where it was (its position setpoint is frozen until poses return); the planner
 sees it as a static obstacle (`holding`) and its status says why (`status_reasons`).
+A vehicle-side failsafe (the vehicle leaves OFFBOARD on its own, e.g. PX4's offboard-loss
+failsafe to AUTO.LOITER, then AUTO.LAND) shows in the status too, with the vehicle's mode
+and its STATUSTEXT, until the vehicle is back in OFFBOARD or armed again.
 """
 
 from __future__ import annotations
@@ -20,7 +23,8 @@ import numpy as np
 from gcs.agents.backend import AgentBackend, MotorMode, Telemetry
 from gcs.mavlink_link.backend import MavlinkBackend
 from gcs.mavlink_link.commands import CommandResult
-from gcs.mavlink_link.protocol import MAV
+from gcs.mavlink_link.link import LinkEvent
+from gcs.mavlink_link.protocol import MAV, OFFBOARD
 from gcs.mocap.base import DropoutMonitor, MocapPose
 from gcs.types import AttitudeTarget, QuadState, TrajectorySample
 
@@ -58,6 +62,7 @@ class PhysicalBackend(AgentBackend):
         self.mavlink = mavlink
         self.rigid_bodies = tuple(rigid_bodies)
         self._index = {name: i for i, name in enumerate(self.rigid_bodies)}
+        self._system_index = {system_id: i for i, system_id in enumerate(mavlink.system_ids)}
         self.monitor = DropoutMonitor(self._index, dropout_hold_s, clock)
         self._clock = clock
         self._min_forward_s = 1.0 / forward_rate_hz
@@ -70,6 +75,10 @@ class PhysicalBackend(AgentBackend):
         self._hold_m = np.zeros((n, 3))
         self._dropout_text = [""] * n
         self.dropouts = 0
+        self._failsafe_text = [""] * n
+        self.failsafes = 0
+        """Vehicle-side failsafes seen (left OFFBOARD on their own)."""
+        mavlink.link.subscribe(self._on_link_event)
         self.resources: list[Callable[[], None]] = []
         """Close functions of what this backend's agents need (mocap source, emulator), called by `close`."""
 
@@ -99,6 +108,28 @@ class PhysicalBackend(AgentBackend):
         usec = int(pose.time_s * 1e6)
         if self.mavlink.link.send_mocap(self.system_ids[index], pose.position_m, pose.quaternion, usec):
             self.forwarded[index] += 1
+
+    # -- vehicle events (run in a link thread) ----------------------------------------------------
+    def _on_link_event(self, event: LinkEvent) -> None:
+        index = self._system_index.get(event.system_id)
+        if index is None:
+            return
+        with self._lock:
+            if event.kind == "offboard_lost":
+                self.failsafes += 1
+                self._failsafe_text[index] = event.detail.split("; ", 1)[1] if "; " in event.detail else ""
+                if not self._failsafe_text[index]:
+                    self._failsafe_text[index] = "left OFFBOARD"
+            elif event.kind == "statustext" and self._failsafe_text[index] and "failsafe" in event.detail.lower():
+                if event.detail not in self._failsafe_text[index]:
+                    self._failsafe_text[index] += f"; {event.detail}"
+            elif event.kind == "armed" or (event.kind == "mode_changed" and event.detail == OFFBOARD.name):
+                self._failsafe_text[index] = ""
+
+    def failsafe_texts(self) -> list[str]:
+        """Per agent, what its vehicle said when it left OFFBOARD on its own ("" when none is active)."""
+        with self._lock:
+            return list(self._failsafe_text)
 
     def forward_rates_hz(self) -> list[float]:
         """Poses forwarded per second to each vehicle over the last RATE_WINDOW_S."""
@@ -165,6 +196,7 @@ class PhysicalBackend(AgentBackend):
     def status_reasons(self) -> list[str]:
         snapshots = self.mavlink.link.snapshots()
         now = self._clock()
+        failsafes = self.failsafe_texts()
         reasons = []
         for index, system_id in enumerate(self.system_ids):
             snap = snapshots.get(system_id)
@@ -173,6 +205,10 @@ class PhysicalBackend(AgentBackend):
                 parts.append(f"no heartbeat from system id {system_id} yet")
             elif not snap.link_ok:
                 parts.append(f"link lost: no heartbeat for {now - snap.heartbeat_time_s:.1f} s")
+            if failsafes[index]:
+                mode = snap.mode_name if snap is not None else "?"
+                armed = "" if snap is None or snap.armed else ", disarmed"
+                parts.append(f"vehicle failsafe: {mode}{armed} ({failsafes[index]})")
             if self._dropout_text[index]:
                 parts.append(self._dropout_text[index])
             elif index not in self.monitor.latest:
@@ -195,6 +231,7 @@ class PhysicalBackend(AgentBackend):
             "mocap_forward_hz": [round(r, 1) for r in self.forward_rates_hz()],
             "mocap_forwarded": [int(v) for v in self.forwarded],
             "mocap_dropouts": self.dropouts,
+            "failsafes": self.failsafes,
             "holding": [bool(v) for v in self.held],
             "commands": [_command_summary(r) for r in list(self.mavlink.command_results)[-12:]],
         }

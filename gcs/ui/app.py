@@ -1,6 +1,13 @@
-"""The viser server of the operator UI: scene + panel, scene clicks -> goals, station events -> notifications."""
+"""The viser server of the operator UI: scene + panel, scene clicks -> goals, station events -> notifications.
+
+An agent's status reason (link lost, mocap dropout: holding, vehicle failsafe, ...) shows in
+its row of the status table and, when it appears or changes, as a notification.
+"""
 
 from __future__ import annotations
+
+import re
+from collections import deque
 
 import numpy as np
 import viser
@@ -18,6 +25,9 @@ PLANS_EVERY_TICKS = 15
 """Planned paths are redrawn every this many UI ticks (2 Hz at 30 Hz)."""
 LABELS_EVERY_TICKS = 3
 """Agent labels (one message each) follow every this many UI ticks (10 Hz at 30 Hz)."""
+NOTICE_HISTORY = 100
+_DURATION = re.compile(r"\d+(\.\d+)? s\b")
+"""Running durations in status reasons ("no heartbeat for 1.6 s"): a change of one is not news."""
 
 
 def ray_plane_intersection(
@@ -74,6 +84,9 @@ class OperatorUi:
         self.server.scene.on_click()(self._on_click)
         self._tick = 0
         self._event_serial = station.event_serial
+        self._reasons: tuple[str, ...] = ()
+        self.notices: deque[tuple[str, str]] = deque(maxlen=NOTICE_HISTORY)
+        """(title, text) of the latest notifications shown to every client (newest last)."""
 
     def _on_click(self, event: viser.SceneClickEvent) -> None:
         if not self.panel.click_goal.value:
@@ -98,7 +111,24 @@ class OperatorUi:
             if self._tick % PLANS_EVERY_TICKS == 0:
                 self.scene.update_plans([station.preview(i) for i in range(station.registry.count)])
         self._notify_events()
+        if self._tick % PANEL_EVERY_TICKS == 0:
+            self._notify_reasons(snap.reasons)
         self._tick += 1
+
+    def _notify(self, title: str, text: str) -> None:
+        """A warning notification to every connected client, kept in `notices`."""
+        self.notices.append((title, text))
+        for client in self.server.get_clients().values():
+            client.add_notification(title, text, color="orange", auto_close_seconds=8.0)
+
+    def _notify_reasons(self, reasons: tuple[str, ...]) -> None:
+        """A notification for every agent whose status reason appeared or changed (why it holds, ...)."""
+        previous = self._reasons if len(self._reasons) == len(reasons) else ("",) * len(reasons)
+        self._reasons = reasons
+        for index, (reason, before) in enumerate(zip(reasons, previous, strict=True)):
+            if reason and _DURATION.sub("", reason) != _DURATION.sub("", before):
+                agent = self.ctx.station.registry.agents[index]
+                self._notify(f"Agent {agent.agent_id}", reason)
 
     def _notify_events(self) -> None:
         station = self.ctx.station
@@ -107,11 +137,9 @@ class OperatorUi:
             return
         self._event_serial = station.event_serial
         events = list(station.events)[-min(new, 3):]
-        for client in self.server.get_clients().values():
-            for event in events:
-                if event.level in ("warning", "error") and not event.text.startswith("cannot"):
-                    client.add_notification(event.level.capitalize(), event.text, color="orange",
-                                            auto_close_seconds=6.0)
+        for event in events:
+            if event.level in ("warning", "error") and not event.text.startswith("cannot"):
+                self._notify(event.level.capitalize(), event.text)
 
     def stop(self) -> None:
         self.server.stop()
