@@ -7,13 +7,14 @@ import random
 import socket
 import time
 
+import numpy as np
 import pytest
 
 from gcs.mavlink_link.protocol import MAV, new_codec, pack
 from gcs.runtime.physical import PhysicalAgents
 from gcs.runtime.settings import FlightConfig, ServerSettings, SwarmGroupConfig
 from gcs.server import BackgroundServer
-from tests.integration.server_helpers import TOKEN, agents, client, wait_for
+from tests.integration.server_helpers import TOKEN, agents, client, free_port, wait_for
 
 pytestmark = pytest.mark.integration
 
@@ -21,6 +22,13 @@ PHYSICAL = (0, 1, 2)
 VIRTUAL = (3, 4, 5)
 ESTOP_ACK_LIMIT_S = 0.1
 LINK_LOST_LIMIT_S = 3.0
+VIRTUAL_ARRIVAL_TOLERANCE_M = 0.05
+PHYSICAL_ARRIVAL_TOLERANCE_M = 0.3
+"""Measured (mocap) position to goal slot of a hovering physical agent [m]: the flight's arrival tolerance
+(0.15 m) plus what the emulated vehicle's unmodelled effects (extra drag, thrust loss, latency; PX4's
+velocity integrator) add while it settles."""
+FAILSAFE_SHOWN_LIMIT_S = 4.0
+"""Uplink cut -> failsafe in the agent's status: COM_OF_LOSS_T (1 s) + the next 1 Hz heartbeat + polling."""
 
 
 @pytest.fixture(scope="module")
@@ -29,7 +37,6 @@ def server():
         {
             "rest_port": 0,
             "token": TOKEN,
-            "ui": False,
             "world": "forest",
             "swarm": [
                 SwarmGroupConfig(count=3, kind="physical", backend="mavlink"),
@@ -37,6 +44,8 @@ def server():
             ],
             "flight": FlightConfig(takeoff_height_m=1.0),
             "recording": {"enabled": False},
+            "ui": True,  # the operator UI runs: the tests read what it shows
+            "viser_port": free_port(),
             # The rig shares CI's two cores with the server, its planner and pytest: 250 Hz physics halves its CPU.
             "physical": {"emulator": {"physics_rate_hz": 250.0}},
         }
@@ -55,6 +64,25 @@ def physical_of(server) -> PhysicalAgents:
     physical = server.ctx.assembly.physical
     assert physical is not None and physical.rig is not None
     return physical
+
+
+def ui_of(server):
+    """The running OperatorUi (its render loop is the server's UI loop)."""
+    return server.ctx.ui_loop.work.__self__
+
+
+def arrival_errors_m(state: dict) -> dict[int, float]:
+    """Measured position to goal [m] of every agent with a goal."""
+    return {
+        i: float(np.linalg.norm(np.subtract(a["position_m"], a["goal_m"]))) for i, a in state.items() if a["goal_m"]
+    }
+
+
+def arm_if_disarmed(http, ids) -> None:
+    """The module's server is shared: an earlier test may have left agents landed (armed) or disarmed."""
+    disarmed = [i for i, a in agents(http).items() if i in ids and a["state"] == "disarmed"]
+    if disarmed:
+        assert http.post("/api/swarm/arm", json={"agents": disarmed}).status_code == 200
 
 
 def health(http) -> dict:
@@ -84,18 +112,18 @@ def test_physical_and_virtual_fly_arm_takeoff_goal_land(server, http) -> None:
     assert response.status_code == 200, response.text
     assert response.json()["ok"], response.text
 
-    def arrived(s: dict) -> bool:
-        return all(a["state"] == "hovering" for a in s.values()) and all(
-            abs(s[i]["position_m"][0] - goal[0]) < 1.6 for i in VIRTUAL
-        )
-
-    state = wait_for(http, arrived, 60, "goals reached")
+    state = wait_for(http, lambda s: all(a["state"] == "hovering" for a in s.values()), 60, "goals reached")
     for i in range(6):
         assert not state[i]["colliding"]
-    # KNOWN ISSUE: physical agents report goal reached (hovering) 1-3 m short of their slots; they
-    # must at least have flown the mission towards the goal (x grows from -9.5).
-    for i in PHYSICAL:
-        assert state[i]["position_m"][0] > -8.5, (i, state[i]["position_m"])
+    errors = arrival_errors_m(state)
+    print("arrival error when all report hovering [m]:", {i: round(e, 3) for i, e in errors.items()})
+    assert sorted(errors) == list(range(6)), state
+    assert all(errors[i] < VIRTUAL_ARRIVAL_TOLERANCE_M for i in VIRTUAL), errors
+    assert all(errors[i] < PHYSICAL_ARRIVAL_TOLERANCE_M for i in PHYSICAL), errors
+    time.sleep(2.0)  # and they stay there (no drift away from the slot once "reached")
+    errors = arrival_errors_m(agents(http))
+    print("arrival error 2 s later [m]:", {i: round(e, 3) for i, e in errors.items()})
+    assert all(errors[i] < PHYSICAL_ARRIVAL_TOLERANCE_M for i in PHYSICAL), errors
     assert http.post("/api/swarm/land").json()["ok"]
     wait_for(http, lambda s: all(a["state"] == "landed" for a in s.values()), 30, "all landed")
 
@@ -103,6 +131,7 @@ def test_physical_and_virtual_fly_arm_takeoff_goal_land(server, http) -> None:
 def test_mocap_dropout_holds_with_the_reason_in_rest(server, http) -> None:
     physical = physical_of(server)
     agent = 2
+    arm_if_disarmed(http, [agent])
     assert http.post(f"/api/agents/{agent}/takeoff").status_code == 200
     wait_for(http, lambda s: s[agent]["state"] == "hovering", 20, "hovering")
     physical.rig.set_mocap_dropout("phys-2", True)
@@ -111,6 +140,12 @@ def test_mocap_dropout_holds_with_the_reason_in_rest(server, http) -> None:
     assert time.monotonic() - started < 1.5
     assert "holding" in state[agent]["status_reason"]
     assert health(http)["holding"][agent]
+    ui = ui_of(server)  # the operator UI says why: in the agent's status row and as a notification
+    deadline = time.monotonic() + 2.0
+    while "mocap dropout" not in ui.panel.table.content and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert "mocap dropout" in ui.panel.table.content, ui.panel.table.content
+    assert any(title == f"Agent {agent}" and "mocap dropout" in text for title, text in ui.notices), ui.notices
     time.sleep(1.0)
     held = agents(http)[agent]
     assert abs(held["position_m"][2] - 1.0) < 0.25 and held["speed_m_s"] < 0.3, held
@@ -146,6 +181,44 @@ def test_link_drop_is_link_lost_within_3_s_static_for_the_planner_and_recovers(s
     wait_for(http, lambda s: s[1]["state"] != "link_lost" and s[1]["link_ok"], 5, "link restored")
 
 
+def test_offboard_stream_stopping_engages_the_vehicle_failsafe_and_the_gcs_shows_it(server, http) -> None:
+    physical = physical_of(server)
+    agent = 0
+    arm_if_disarmed(http, [agent])
+    assert http.post(f"/api/agents/{agent}/takeoff").status_code == 200
+    wait_for(http, lambda s: s[agent]["state"] == "hovering", 20, "hovering")
+    assert health(http)["modes"][agent] == "OFFBOARD"
+    # A one-way radio fault: the vehicle's telemetry still comes down, our setpoints no longer reach it.
+    physical.rig.set_uplink_down(agent, True)
+    started = time.monotonic()
+    try:
+        state = wait_for(http, lambda s: "vehicle failsafe" in (s[agent]["status_reason"] or ""), 5, "failsafe")
+        shown_after = time.monotonic() - started
+        reason = state[agent]["status_reason"]
+        print(f"failsafe shown after {shown_after:.2f} s: {reason!r}")
+        assert shown_after < FAILSAFE_SHOWN_LIMIT_S
+        assert "AUTO.LOITER" in reason or "AUTO.LAND" in reason, reason
+        assert "offboard signal lost" in reason.lower(), reason
+        assert state[agent]["link_ok"]  # not a link loss: the heartbeats still arrive
+        assert health(http)["modes"][agent] in ("AUTO.LOITER", "AUTO.LAND")
+        ui = ui_of(server)
+        deadline = time.monotonic() + 2.0
+        while "vehicle failsafe" not in ui.panel.table.content and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert "vehicle failsafe" in ui.panel.table.content, ui.panel.table.content
+        assert any(title == f"Agent {agent}" and "offboard signal lost" in text.lower() for title, text in ui.notices)
+        # The emulator's failsafe goes on from hold to land (COM_OBL_HOLD_T = 2 s); the status follows.
+        state = wait_for(http, lambda s: "AUTO.LAND" in (s[agent]["status_reason"] or ""), 5, "failsafe landing")
+        assert "landing" in state[agent]["status_reason"].lower()
+    finally:
+        physical.rig.set_uplink_down(agent, False)
+    # The operator lands it (the vehicle is already landing on its own) and disarms it.
+    assert http.post(f"/api/agents/{agent}/land").status_code == 200
+    wait_for(http, lambda s: s[agent]["state"] == "landed", 20, "landed")
+    wait_for(http, lambda s: s[agent]["motors_off"], 5, "disarmed by the vehicle")
+    assert http.post(f"/api/agents/{agent}/disarm").status_code == 200
+
+
 @pytest.mark.slow
 def test_garbage_to_the_gcs_port_for_10_s_is_counted_and_harmless(server, http) -> None:
     physical = physical_of(server)
@@ -178,11 +251,7 @@ def test_garbage_to_the_gcs_port_for_10_s_is_counted_and_harmless(server, http) 
 
 def test_estop_force_disarm_acknowledged_by_every_vehicle_within_100_ms(server, http) -> None:
     physical = physical_of(server)
-    # The module's server is shared: an earlier test may have left them landed (armed) or disarmed.
-    states = {i: a["state"] for i, a in agents(http).items()}
-    disarmed = [i for i in PHYSICAL if states[i] == "disarmed"]
-    if disarmed:
-        assert http.post("/api/swarm/arm", json={"agents": disarmed}).status_code == 200
+    arm_if_disarmed(http, PHYSICAL)
     assert http.post("/api/swarm/takeoff", json={"agents": list(PHYSICAL)}).status_code == 200
     wait_for(http, lambda s: any(s[i]["position_m"][2] > 0.4 for i in PHYSICAL), 20, "airborne")
     count = len(physical.backend.estop_results())
