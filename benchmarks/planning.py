@@ -7,7 +7,10 @@
    for an ideal tracker, about 5x faster).
 2. Wall time per single-agent replan of `pipeline` for N = 10, 50, 100 agents in a
    40 x 40 m forest of the same density, over the first planning round and 10 s of flight
-   (point mass, so the replans include the in-flight ones). Target: p95 <= 20 ms.
+   (point mass, so the replans include the in-flight ones), each scenario run `--repeats`
+   (3) times and pooled. Target: p95 <= 20 ms. The thread CPU time of each replan and the
+   load average are printed beside it: on a shared machine the wall time includes waiting
+   for a core, which the CPU time does not.
 3. One `olfati_saber` update for 1000 agents in the 40 x 40 m forest. Target: <= 5 ms.
 
 Before 2, the JIT cost of the compiled planning kernels (A*, corridor) is printed: a cold
@@ -70,7 +73,7 @@ def forest_success(forests: int, dynamics: str) -> bool:
         dynamics=dynamics,  # type: ignore[arg-type]
         duration_s=60.0,
     )
-    successes, clearances, collisions, replans = 0, [], 0, []
+    successes, clearances, collisions, replans, replans_cpu = 0, [], 0, [], []
     began = time.perf_counter()
     for seed in range(forests):
         metrics = compute_metrics(run := run_scenario(spec, world=reseeded_forest(1000 + seed)))
@@ -79,17 +82,17 @@ def forest_success(forests: int, dynamics: str) -> bool:
         collisions += metrics["total_collisions"]
         clearances.append(metrics["min_obstacle_clearance_m"])
         replans.extend(run.replan_s.tolist())
+        replans_cpu.extend(run.replan_cpu_s.tolist())
         reached = sum(a["reached_goal"] for a in metrics["per_agent"])
         print(f"  forest seed {1000 + seed:4d}: {'ok ' if ok else 'FAIL'} reached {reached}/{FOREST_AGENTS} "
               f"collisions {metrics['total_collisions']} clearance {metrics['min_obstacle_clearance_m']:.2f} m "
               f"min gap {metrics['min_inter_agent_distance_m']:.2f} m  ({time.perf_counter() - began:.0f} s)",
               flush=True)  # fmt: skip
     rate = successes / forests
-    replan_ms = 1000.0 * np.array(replans)
     print(f"forests: success {successes}/{forests} = {100 * rate:.1f} % (target >= {100 * SUCCESS_TARGET:.0f} %), "
-          f"collisions {collisions}, min clearance {min(clearances):.3f} m, "
-          f"replan p50/p95/max {np.percentile(replan_ms, 50):.1f}/{np.percentile(replan_ms, 95):.1f}/"
-          f"{replan_ms.max():.1f} ms")  # fmt: skip
+          f"collisions {collisions}, min clearance {min(clearances):.3f} m, replan wall "
+          f"{_percentiles(1000.0 * np.array(replans))}, thread CPU {_percentiles(1000.0 * np.array(replans_cpu))}; "
+          f"{_load()}")  # fmt: skip
     return rate >= SUCCESS_TARGET and collisions == 0
 
 
@@ -108,7 +111,15 @@ def big_forest(seed: int = 5) -> World:
     return World(bounds=bounds, cylinders=pillars, name="bench_big_forest")
 
 
-def replan_times(world: World, count: int) -> bool:
+def _load() -> str:
+    return "load average " + " / ".join(f"{v:.2f}" for v in os.getloadavg()) + " (1 / 5 / 15 min)"
+
+
+def _percentiles(ms: np.ndarray) -> str:
+    return f"p50 {np.percentile(ms, 50):.1f}, p95 {np.percentile(ms, 95):.1f}, max {ms.max():.1f} ms"
+
+
+def replan_times(world: World, count: int, repeats: int) -> bool:
     rows = int(np.ceil(count / 2))
     y = np.linspace(-BIG_FOREST_SIDE_M / 2 + 1.5, BIG_FOREST_SIDE_M / 2 - 1.5, rows)
     starts = np.array([[x, yy, 1.5] for x in (-19.0, -17.5) for yy in y])[:count]
@@ -125,11 +136,17 @@ def replan_times(world: World, count: int) -> bool:
         duration_s=10.0,
         stop_when_all_reached=False,
     )
-    run = run_scenario(spec, world=world)
-    ms = 1000.0 * run.replan_s
-    p95 = float(np.percentile(ms, 95))
-    print(f"replan N = {count:3d}: {ms.size} agent-replans, p50 {np.percentile(ms, 50):.1f} ms, p95 {p95:.1f} ms, "
-          f"max {ms.max():.1f} ms (target p95 <= {REPLAN_P95_TARGET_MS:.0f} ms)", flush=True)  # fmt: skip
+    wall, cpu = [], []
+    for repeat in range(repeats):  # the scenario is deterministic: the same replans, timed again
+        run = run_scenario(spec, world=world)
+        wall.append(1000.0 * run.replan_s)
+        cpu.append(1000.0 * run.replan_cpu_s)
+        print(f"  N = {count:3d} run {repeat + 1}/{repeats}: wall {_percentiles(wall[-1])}; "
+              f"thread CPU {_percentiles(cpu[-1])}; {_load()}", flush=True)  # fmt: skip
+    all_wall, all_cpu = np.concatenate(wall), np.concatenate(cpu)
+    p95 = float(np.percentile(all_wall, 95))
+    print(f"replan N = {count:3d}: {wall[0].size} agent-replans x {repeats} runs, wall {_percentiles(all_wall)} "
+          f"(target p95 <= {REPLAN_P95_TARGET_MS:.0f} ms); thread CPU {_percentiles(all_cpu)}", flush=True)  # fmt: skip
     return p95 <= REPLAN_P95_TARGET_MS
 
 
@@ -173,13 +190,16 @@ def main() -> int:
     parser.add_argument("--forests", type=int, default=50)
     parser.add_argument("--dynamics", choices=("quadrotor", "point_mass"), default="quadrotor")
     parser.add_argument("--skip-forests", action="store_true")
+    parser.add_argument("--repeats", type=int, default=3, help="runs of each replan-timing scenario (pooled)")
     args = parser.parse_args()
     ok = True
     world = big_forest()
     ok &= flock_step(world)
     compile_times()
+    print(f"replan timing: wall time is the target's figure; thread CPU time (time.thread_time) is printed "
+          f"beside it because wall time includes waiting for a core on a busy machine; {_load()}")  # fmt: skip
     for count in (10, 50, 100):
-        ok &= replan_times(world, count)
+        ok &= replan_times(world, count, args.repeats)
     if not args.skip_forests:
         print(f"{args.forests} seeded forests, {FOREST_AGENTS} agents at {FOREST_SPEED_M_S} m/s, {args.dynamics}:")
         ok &= forest_success(args.forests, args.dynamics)

@@ -125,6 +125,8 @@ class PipelinePlanner(Planner):
         self._time_s = 0.0
         self.replan_durations_s: list[float] = []
         """Wall-clock time of every single-agent replan [s] (for benchmarks)."""
+        self.replan_cpu_s: list[float] = []
+        """CPU time of the planning thread in every single-agent replan [s] (for benchmarks)."""
         self.update_budget_s: float | None = None
         """Wall-time budget of one update [s] (None: replan every agent that needs it)."""
         self._queued = np.full(count, _NOT_NEEDED, dtype=np.int64)
@@ -405,10 +407,11 @@ class PipelinePlanner(Planner):
             if budget is not None and rank > 0 and elapsed + self._replan_estimate_s > budget:
                 self._defer(order[rank:], urgency)
                 break
-            began = time.perf_counter()
+            began, began_cpu = time.perf_counter(), time.thread_time()
             self._plan_agent(agent, inputs, self._start(agent, reference, inputs, bool(stray[agent])), stationary)
             took = time.perf_counter() - began
             self.replan_durations_s.append(took)
+            self.replan_cpu_s.append(time.thread_time() - began_cpu)
             weight = _REPLAN_ESTIMATE_WEIGHT if self._replan_estimate_s > 0.0 else 1.0
             self._replan_estimate_s += weight * (took - self._replan_estimate_s)
             self._waiting_since_s[agent] = np.inf

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -98,6 +98,8 @@ class ScenarioRun:
         planner_call_s: wall time of each planner update [s], (P,).
         replan_s: wall time of each single-agent replan [s] where the planner reports it.
         wall_s: wall time of the whole run [s].
+        replan_cpu_s: CPU time of the planning thread in each single-agent replan [s] (same
+            order as `replan_s`; less sensitive than wall time to other processes on the machine).
     """
 
     spec: ScenarioFile
@@ -112,6 +114,7 @@ class ScenarioRun:
     planner_call_s: np.ndarray
     replan_s: np.ndarray
     wall_s: float
+    replan_cpu_s: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
 
 def run_scenario(
@@ -170,6 +173,7 @@ def run_scenario(
         references.append(reference.position)
         dynamics.step(reference, steps_per_control)
     replan = np.asarray(getattr(planner, "replan_durations_s", []), dtype=float)
+    replan_cpu = np.asarray(getattr(planner, "replan_cpu_s", []), dtype=float)
     return ScenarioRun(
         spec=spec,
         world=world,
@@ -183,6 +187,7 @@ def run_scenario(
         planner_call_s=np.array(calls),
         replan_s=replan,
         wall_s=time.perf_counter() - began,
+        replan_cpu_s=replan_cpu,
     )
 
 
