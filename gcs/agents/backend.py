@@ -55,7 +55,10 @@ class AgentBackend(ABC):
     """A set of agents flown the same way.
 
     Setpoints arrive once per control tick for all of the backend's agents; `motors_off`
-    can arrive at any time and must act before anything else (the e-stop path).
+    can arrive at any time and must act before anything else (the e-stop path). It may be
+    called from another thread while the server loop is inside `advance` or `send_setpoints`
+    (the station calls it from one thread at a time): setpoints that cross it must not turn
+    the motors back on.
     """
 
     name: str = ""

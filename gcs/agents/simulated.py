@@ -6,11 +6,16 @@ mixed swarm (some flying, some in emergency stop) still steps in one vectorized 
 The command latency and extra thrust-lag effects of `Simulator.step` are not applied on
 this path (the shipped vehicles have none); everything else (motor lag, rotor drag,
 effects, ground contact) is the simulator's.
+
+`motors_off` may come from another thread (the e-stop fast lane) while the server loop
+runs `advance` or `send_setpoints`: the motor flags change under a lock, and `advance`
+reads them again before every step, so the rotors stop from the next physics step on.
 """
 
 from __future__ import annotations
 
 import inspect
+import threading
 from typing import Any
 
 import numpy as np
@@ -47,6 +52,8 @@ class SimulatedBackend(AgentBackend):
         self._command = self._idle_command()
         self._loop = InnerLoopState.initial(simulator.state.body_rates)
         self._zero_rotors = np.zeros((n, 4))
+        self._lock = threading.Lock()
+        """Guards the motor flags (_armed, _mode, _motors_off_at) against a motors_off from another thread."""
 
     @property
     def count(self) -> int:
@@ -64,41 +71,47 @@ class SimulatedBackend(AgentBackend):
     def telemetry(self) -> Telemetry:
         state = self.simulator.state
         on_ground = state.position[:, 2] <= self.simulator.ground_z_m + ON_GROUND_TOLERANCE_M
+        with self._lock:  # the two motor fields from the same e-stop
+            motors_off, motors_off_at = self._mode == MotorMode.OFF, self._motors_off_at.copy()
         return Telemetry(
             state=state,
             on_ground=on_ground,
             link_ok=np.ones(self.count, dtype=bool),
-            motors_off=self._mode == MotorMode.OFF,
-            motors_off_at_s=self._motors_off_at.copy(),
+            motors_off=motors_off,
+            motors_off_at_s=motors_off_at,
         )
 
     def send_setpoints(self, attitude: AttitudeTarget, reference: TrajectorySample, mode: np.ndarray) -> None:
-        mode = np.where(self._armed, mode, MotorMode.OFF).astype(np.int8)
-        idle = mode == MotorMode.IDLE
-        if idle.any():
-            level = quat_from_yaw(yaw_from_quat(self.simulator.state.quaternion))
-            attitude = AttitudeTarget(
-                thrust=np.where(idle, 0.0, attitude.thrust),
-                quaternion=np.where(idle[:, None], level, attitude.quaternion),
-                body_rates=np.where(idle[:, None], 0.0, attitude.body_rates),
-                acceleration=attitude.acceleration,
-                torque=attitude.torque,
-            )
-        self._command = attitude
-        self._mode = mode
+        with self._lock:  # an e-stop clears _armed: whichever comes first, its agents end up OFF
+            mode = np.where(self._armed, mode, MotorMode.OFF).astype(np.int8)
+            idle = mode == MotorMode.IDLE
+            if idle.any():
+                level = quat_from_yaw(yaw_from_quat(self.simulator.state.quaternion))
+                attitude = AttitudeTarget(
+                    thrust=np.where(idle, 0.0, attitude.thrust),
+                    quaternion=np.where(idle[:, None], level, attitude.quaternion),
+                    body_rates=np.where(idle[:, None], 0.0, attitude.body_rates),
+                    acceleration=attitude.acceleration,
+                    torque=attitude.torque,
+                )
+            self._command = attitude
+            self._mode = mode
 
     def arm(self, mask: np.ndarray) -> None:
-        self._armed |= mask
-        self._mode = np.where(mask, MotorMode.IDLE, self._mode).astype(np.int8)
+        with self._lock:
+            self._armed = self._armed | mask
+            self._mode = np.where(mask, MotorMode.IDLE, self._mode).astype(np.int8)
 
     def disarm(self, mask: np.ndarray) -> None:
-        self._armed &= ~mask
-        self._mode = np.where(mask, MotorMode.OFF, self._mode).astype(np.int8)
+        with self._lock:
+            self._armed = self._armed & ~mask
+            self._mode = np.where(mask, MotorMode.OFF, self._mode).astype(np.int8)
 
     def motors_off(self, mask: np.ndarray, at_s: float) -> None:
-        self._armed &= ~mask
-        self._mode = np.where(mask, MotorMode.OFF, self._mode).astype(np.int8)
-        self._motors_off_at = np.where(mask, at_s, self._motors_off_at)
+        with self._lock:
+            self._armed = self._armed & ~mask
+            self._mode = np.where(mask, MotorMode.OFF, self._mode).astype(np.int8)
+            self._motors_off_at = np.where(mask, at_s, self._motors_off_at)
 
     def advance(self, steps: int) -> None:
         sim = self.simulator
@@ -108,7 +121,9 @@ class SimulatedBackend(AgentBackend):
             self._loop = InnerLoopState.initial(sim.state.body_rates)
             return
         extra: dict[str, Any] = {"params": sim.params} if _INNER_LOOP_TAKES_PARAMS else {}
-        for _ in range(steps):
+        for step in range(steps):
+            if step:  # an e-stop from another thread lands between steps
+                off = self._mode == MotorMode.OFF
             state = sim.state
             rotor_command, self._loop = inner_loop_step(
                 state.quaternion,

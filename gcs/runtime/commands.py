@@ -3,12 +3,18 @@
 Both adapters build an `OperatorCommand` and hand it to the `CommandDispatcher`, which
 runs it on the server's asyncio loop (the only place agent state changes). The viser UI
 calls from its own threads through `submit_threadsafe` (asyncio.run_coroutine_threadsafe).
+
+The e-stop takes a fast lane inside this path: it runs at once in whichever thread sends
+it (the REST fast-lane loop, a viser callback), never queued behind a busy tick of the
+server loop; the station makes it safe from any thread (`Station.execute`). Its history
+entry is kept at once, and the listeners (the recorder) are told on the server loop.
 """
 
 from __future__ import annotations
 
 import asyncio
 import concurrent.futures
+import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -100,7 +106,7 @@ class CommandListener(Protocol):
 
 
 class CommandDispatcher:
-    """Runs commands on the server loop, in the order they arrive.
+    """Runs commands on the server loop, in the order they arrive; an e-stop at once, from any thread.
 
     Args:
         executor: the station.
@@ -114,19 +120,46 @@ class CommandDispatcher:
         self.history: list[CommandResult] = []
         self._history_limit = 200
         self.listeners: list[CommandListener] = []
+        self._history_lock = threading.Lock()
 
     def bind(self, loop: asyncio.AbstractEventLoop) -> None:
         """Remember the server loop (call from it at start-up)."""
         self.loop = loop
 
     async def submit(self, command: OperatorCommand) -> CommandResult:
-        """Execute now on this loop. An e-stop is not queued behind anything: it runs on arrival."""
+        """Execute a command: an e-stop at once in this thread, anything else on the server loop."""
+        if command.command == Command.ESTOP or self._on_server_loop():
+            return self.run(command)
+        assert self.loop is not None  # _on_server_loop is True while unbound
+        return await asyncio.wrap_future(asyncio.run_coroutine_threadsafe(self.submit(command), self.loop))
+
+    def run(self, command: OperatorCommand) -> CommandResult:
+        """Execute now in the calling thread (the server loop; any thread for an e-stop)."""
         result = self.executor.execute(command)
-        self.history.append(result)
-        del self.history[: -self._history_limit]
+        with self._history_lock:
+            self.history.append(result)
+            del self.history[: -self._history_limit]
+        loop = self.loop
+        if self._on_server_loop() or loop is None or loop.is_closed():
+            self._tell(command, result)
+        else:  # the fast lane: the bookkeeping catches up on the server loop
+            try:
+                loop.call_soon_threadsafe(self._tell, command, result)
+            except RuntimeError:  # the loop closed meanwhile (shutdown)
+                self._tell(command, result)
+        return result
+
+    def _tell(self, command: OperatorCommand, result: CommandResult) -> None:
         for listener in self.listeners:
             listener.command_done(command, result)
-        return result
+
+    def _on_server_loop(self) -> bool:
+        if self.loop is None:
+            return True
+        try:
+            return asyncio.get_running_loop() is self.loop
+        except RuntimeError:  # a plain thread
+            return False
 
     async def select_planner(self, name: str) -> str:
         return self._select("planner", self.executor.select_planner, name)
@@ -146,7 +179,17 @@ class CommandDispatcher:
         return chosen
 
     def submit_threadsafe(self, command: OperatorCommand) -> concurrent.futures.Future[CommandResult]:
-        """From another thread (viser callbacks): schedule on the server loop, get a Future."""
+        """From another thread (viser callbacks): schedule on the server loop, get a Future.
+
+        An e-stop runs here and now, in the calling thread; its Future is already done.
+        """
         if self.loop is None:
             raise RuntimeError("the dispatcher is not bound to the server loop yet")
+        if command.command == Command.ESTOP:
+            done: concurrent.futures.Future[CommandResult] = concurrent.futures.Future()
+            try:
+                done.set_result(self.run(command))
+            except Exception as error:  # handed to the caller like a failure on the loop would be
+                done.set_exception(error)
+            return done
         return asyncio.run_coroutine_threadsafe(self.submit(command), self.loop)

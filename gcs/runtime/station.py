@@ -4,16 +4,23 @@ Data flows one way (DESIGN §6): backends' telemetry -> flight phases and planne
 references -> controller -> setpoints -> backends. Operator commands enter through
 `execute` (called by the command dispatcher on the server loop). An emergency stop acts
 inside `execute`: the flight states and the backends' motors change before it returns.
+
+Threads: the ticks and every other command run on the server loop; an e-stop may come
+from any thread (the REST fast lane, viser callbacks) while a tick runs. It turns the
+motors off at once, then changes the flight states under `Station.lock`, which the
+control and planning ticks and the other commands hold while they run.
 """
 
 from __future__ import annotations
 
+import functools
 import logging
+import threading
 import time
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Protocol
+from typing import Concatenate, ParamSpec, Protocol, TypeVar
 
 import numpy as np
 from scipy.optimize import linear_sum_assignment
@@ -36,6 +43,20 @@ logger = logging.getLogger(__name__)
 
 DEFAULT_FORMATION_SPACING_M = 1.0
 """Spacing of the goal grid when several agents get one goal [m]."""
+
+_P = ParamSpec("_P")
+_R = TypeVar("_R")
+
+
+def _locked(method: Callable[Concatenate[Station, _P], _R]) -> Callable[Concatenate[Station, _P], _R]:
+    """Run a station method under `Station.lock` (an e-stop from another thread waits for it to finish)."""
+
+    @functools.wraps(method)
+    def run(self: Station, *args: _P.args, **kwargs: _P.kwargs) -> _R:
+        with self.lock:
+            return method(self, *args, **kwargs)
+
+    return run
 
 
 @dataclass(frozen=True, slots=True)
@@ -124,6 +145,10 @@ class Station:
         self.tap_every_steps = 0
         """With taps, physics batches end on every this many steps (the recorded state rate); 0: as scheduled."""
         self._physics_steps = 0
+        self.lock = threading.RLock()
+        """Held by the control and planning ticks and the commands; an e-stop's state change waits for it."""
+        self._motors_off_lock = threading.Lock()
+        """Serialises motors_off calls from several threads (backends see one at a time)."""
 
     # -- ticks -------------------------------------------------------------------------------
     def physics(self, steps: int) -> None:
@@ -138,6 +163,7 @@ class Station:
             for tap in self.taps:
                 tap.after_physics(self)
 
+    @_locked
     def control(self, time_s: float) -> None:
         """Control tick: phase events, references, controller, setpoints, collision check."""
         telemetry = self.fleet.telemetry()
@@ -170,6 +196,7 @@ class Station:
         for tap in self.taps:
             tap.after_control(self, time_s)
 
+    @_locked
     def planning(self, time_s: float) -> None:
         """Planning tick: the planner sees every agent; agents on a mission are the active ones."""
         runner = self.planner
@@ -235,15 +262,28 @@ class Station:
 
     # -- commands ----------------------------------------------------------------------------
     def execute(self, command: OperatorCommand) -> CommandResult:
-        """Run one operator command now; returns per-agent outcomes (never raises for user errors)."""
+        """Run one operator command now; returns per-agent outcomes (never raises for user errors).
+
+        An e-stop may be executed from any thread; every other command from the server loop.
+        """
+        if command.command == Command.ESTOP:  # the fast lane: motors off without waiting for a tick
+            received = command.received_at_s or self.clock()
+            try:
+                selected = self.registry.select(command.agent_ids)
+            except UnknownAgentError as error:
+                with self.lock:
+                    return self._result("estop", (), "unknown_agent", str(error), received)
+            return self._estop(selected, received)
+        with self.lock:
+            return self._execute(command)
+
+    def _execute(self, command: OperatorCommand) -> CommandResult:
         received = command.received_at_s or self.clock()
         name = command.command.label
         try:
             selected = self.registry.select(command.agent_ids)
         except UnknownAgentError as error:
             return self._result(name, (), "unknown_agent", str(error), received)
-        if command.command == Command.ESTOP:
-            return self._estop(selected, received)
         if command.command == Command.MANOEUVRE:
             return self._manoeuvre(command, selected, received)
         if command.command not in (Command.ARM, Command.DISARM, Command.TAKEOFF, Command.LAND, Command.GOAL):
@@ -316,13 +356,15 @@ class Station:
         return self._result("manoeuvre", outcomes, None, f"manoeuvre {manoeuvre.name}: {rows.size} agent(s)", received)
 
     def _estop(self, selected: np.ndarray, received: float) -> CommandResult:
-        self.fleet.motors_off(selected, self.clock())
-        self.flight.command(Command.ESTOP, selected, self.telemetry, self.time_s)
-        outcomes = tuple(
-            AgentOutcome(self.registry.ids[i], True, FlightState.ESTOP.label) for i in np.flatnonzero(selected)
-        )
-        self._event("error", f"E-STOP: motors off for {len(outcomes)} agent(s)")
-        return self._result("estop", outcomes, None, f"estop: {len(outcomes)} agent(s)", received)
+        with self._motors_off_lock:  # first, and without the station lock: a running tick does not delay it
+            self.fleet.motors_off(selected, self.clock())
+        with self.lock:  # then the states, once a running tick is done (its setpoints find the motors off)
+            self.flight.command(Command.ESTOP, selected, self.telemetry, self.time_s)
+            outcomes = tuple(
+                AgentOutcome(self.registry.ids[i], True, FlightState.ESTOP.label) for i in np.flatnonzero(selected)
+            )
+            self._event("error", f"E-STOP: motors off for {len(outcomes)} agent(s)")
+            return self._result("estop", outcomes, None, f"estop: {len(outcomes)} agent(s)", received)
 
     def _goals(
         self, selected: np.ndarray, center_m: np.ndarray, spacing_m: float | None
@@ -351,17 +393,19 @@ class Station:
 
     def select_planner(self, name: str) -> str:
         """Swap the planner (ValueError for an unknown name); agents on a mission hold until it plans."""
-        runner = self._make_planner(name)
-        old, self.planner, self.planner_name = self.planner, runner, name
+        runner = self._make_planner(name)  # a process start: outside the lock an e-stop may need
+        with self.lock:
+            old, self.planner, self.planner_name = self.planner, runner, name
+            self._pending, self._has_table = None, False
+            mission = self.flight.in_states(FlightState.MISSION)
+            self.flight.goal_changed |= mission
+            self.flight.has_plan &= ~mission
+            self._goal_serial[mission] += 1
+            self._event("info", f"planner: {name}")
         old.close()
-        self._pending, self._has_table = None, False
-        mission = self.flight.in_states(FlightState.MISSION)
-        self.flight.goal_changed |= mission
-        self.flight.has_plan &= ~mission
-        self._goal_serial[mission] += 1
-        self._event("info", f"planner: {name}")
         return name
 
+    @_locked
     def select_controller(self, name: str) -> str:
         """Swap the controller (ValueError for an unknown name)."""
         self.controller, self.controller_name = self._make_controller(name), name
@@ -369,7 +413,7 @@ class Station:
         return name
 
     def estop_all(self) -> None:
-        """Motors off for every agent (shutdown, loop failure)."""
+        """Motors off for every agent (shutdown, loop failure); from any thread."""
         self._estop(np.ones(self.registry.count, dtype=bool), self.clock())
 
     # -- helpers -----------------------------------------------------------------------------
