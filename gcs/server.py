@@ -5,6 +5,10 @@ built at import time) and runs the loops on the app's asyncio loop in a TaskGrou
 fixed-rate scheduler (physics 500 Hz, control 50 Hz, planning 10 Hz) and the UI loop
 (>= 20 Hz). viser runs its own loop in its own thread (it cannot be mounted inside FastAPI)
 and hands operator actions to this loop through the command dispatcher.
+
+`serve` runs uvicorn on its own loop and the app (lifespan, loops and every route but the
+e-stops) on this server loop in a thread of its own (`gcs.api.fast_lane`): an e-stop request
+is parsed, checked and executed without waiting for a physics batch or a planning tick.
 """
 
 from __future__ import annotations
@@ -26,6 +30,7 @@ import uvicorn
 from fastapi import FastAPI
 
 from gcs.api import rest
+from gcs.api.fast_lane import FastLaneApp
 from gcs.runtime.assembly import build
 from gcs.runtime.commands import CommandDispatcher
 from gcs.runtime.context import ServerContext
@@ -158,7 +163,8 @@ async def serve(
     sock = bind_socket(settings.host, settings.rest_port)
     host, port = sock.getsockname()[:2]
     app = create_app(settings, clock=clock, rest_url=f"http://{host}:{port}", on_ready=on_ready)
-    config = uvicorn.Config(app, log_level="warning", lifespan="on", access_log=False)
+    # E-stops on uvicorn's loop, the rest of the app on the server loop (its own thread).
+    config = uvicorn.Config(FastLaneApp(app, rest.fast_lane(app)), log_level="warning", lifespan="on", access_log=False)
     server = uvicorn.Server(config)
     if started is not None:
         maybe = started(server)

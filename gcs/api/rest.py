@@ -4,18 +4,24 @@ Status codes: 200 when at least one selected agent accepted (per-agent results i
 body), 401 without the right token, 404 for an unknown agent, 409 for a transition the
 state machine refuses, 422 for an invalid body or a goal outside the geofence or in an
 obstacle, always with a `reason`.
+
+The e-stop routes are the fast lane (`fast_lane`): `gcs.api.fast_lane.FastLaneApp` serves
+them on uvicorn's own loop instead of the busy server loop, with the same token check.
 """
 
 from __future__ import annotations
 
 import math
 import secrets
+from collections.abc import Callable
 from typing import Annotated, Any
 
 from fastapi import APIRouter, Depends, FastAPI, HTTPException, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
+from starlette.routing import Match, Route
+from starlette.types import Scope
 
 from gcs.agents.state_machine import Command
 from gcs.api.manoeuvre_routes import build_manoeuvre_router
@@ -53,6 +59,8 @@ ACTIONS = {
     "land": Command.LAND,
     "estop": Command.ESTOP,
 }
+FAST_LANE_ROUTES = ("agent_estop", "swarm_estop")
+"""Names of the routes served without waiting for the server loop."""
 
 
 async def context(request: Request) -> ServerContext:
@@ -292,9 +300,23 @@ def world_response(ctx: ServerContext) -> WorldResponse:
     )
 
 
+def fast_lane(app: FastAPI) -> Callable[[Scope], bool]:
+    """Whether an HTTP request is for one of the `FAST_LANE_ROUTES` of `app` (path and method)."""
+    routes: list[Route] = getattr(app.state, "fast_lane_routes", [])
+    if len(routes) != len(FAST_LANE_ROUTES):
+        raise ValueError(f"the app lacks the fast-lane routes {FAST_LANE_ROUTES} (rest.install adds them)")
+
+    def test(scope: Scope) -> bool:
+        return any(route.matches(scope)[0] == Match.FULL for route in routes)
+
+    return test
+
+
 def install(app: FastAPI) -> None:
     """Add the routes and the error handlers that put a one-line `reason` in every error body."""
-    app.include_router(build_router())
+    router = build_router()
+    app.include_router(router)
+    app.state.fast_lane_routes = [r for r in router.routes if isinstance(r, Route) and r.name in FAST_LANE_ROUTES]
 
     @app.exception_handler(HTTPException)
     async def http_error(request: Request, error: HTTPException) -> JSONResponse:

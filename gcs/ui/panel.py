@@ -1,7 +1,8 @@
 """The operator panel: E-STOP, selection, flight commands, goal input, planner/controller, status, plot.
 
 Every action becomes an `OperatorCommand` handed to the dispatcher on the server loop
-(`submit_threadsafe`); refusals come back as notifications to the client that clicked.
+(`submit_threadsafe`; an e-stop takes the dispatcher's fast lane and runs right here in
+viser's thread); refusals come back as notifications to the client that clicked.
 Status and plot are rebuilt at a few Hz and only re-sent when their content changed.
 """
 
@@ -99,7 +100,8 @@ class ControlPanel:
         return (int(value.split(" ", 1)[0]),)
 
     async def _on_estop(self, event: viser.GuiEvent) -> None:
-        # Async: runs on viser's loop without a thread-pool hop, then straight onto the server loop.
+        # Async: runs on viser's loop without a thread-pool hop; the dispatcher's fast lane turns the
+        # motors off right here, without waiting for the server loop.
         self._send(Command.ESTOP, event)
 
     def _on_flight_button(self, event: viser.GuiEvent) -> None:
