@@ -52,6 +52,29 @@ def test_tap_records_states_on_a_100_hz_grid_events_and_commands(tmp_path: Path)
     assert tap.health()["ok"] and tap.health()["dropped"] == 0
 
 
+def test_the_writer_flushes_an_open_file_within_the_flush_interval(tmp_path: Path) -> None:
+    """What the loop handed over is readable from the still-open file within one flush interval (kill -9 safe)."""
+    assembly = _assembly()
+    station, scheduler = assembly.station, assembly.scheduler
+    flush_interval_s = 0.5
+    tap = SessionTap(SessionRecorder(tmp_path / "s.mcap", flush_interval_s=flush_interval_s))
+    _attach(station, tap)
+    station.execute(OperatorCommand(Command.ARM))
+    try:
+        for _ in range(3):
+            scheduler.run_steps(250)  # 0.5 s of station time, computed in much less wall time
+            handed_over_s = station.time_s
+            time.sleep(flush_interval_s)
+            data = read_session(tmp_path / "s.mcap")
+            assert not data.complete  # no footer yet: read as a crash would leave it
+            assert data.states().t[-1] == pytest.approx(handed_over_s, abs=1e-9)
+            assert len(data.payloads(schemas.SETPOINTS)) == round(handed_over_s * 50)
+        health = tap.health()
+        assert health["loop_cpu_s"] > 0 and health["writer_cpu_s"] > 0 and health["backlog"] == 0
+    finally:
+        tap.close()
+
+
 def test_a_full_disk_is_reported_in_health_and_the_loop_keeps_running() -> None:
     if not Path("/dev/full").exists():
         pytest.skip("no /dev/full on this system")
