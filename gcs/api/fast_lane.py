@@ -65,7 +65,7 @@ class FastLaneApp:
 
         async def send_when_stopped(message: Message) -> None:
             if message["type"] in ("lifespan.shutdown.complete", "lifespan.shutdown.failed"):
-                done.append(message)  # uvicorn would finish (and cancel us) before this call returned
+                done.append(message)  # held: once told, uvicorn ends its loop and would cancel this call
             else:
                 await send(message)
 

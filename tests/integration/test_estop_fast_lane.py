@@ -10,6 +10,7 @@ during the stall" is a matter of order, not of speed (the speed is benchmarks/se
 from __future__ import annotations
 
 import asyncio
+import logging
 import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
@@ -153,7 +154,16 @@ def test_fast_lane_commands_are_recorded_in_order(server, session_path) -> None:
         _take_off(http)
         assert http.post("/api/swarm/estop").status_code == 200
         assert ctx.dispatcher.history[-1].command == "estop"
-    server.__exit__(None, None, None)  # closes the recording (the module's last test)
+    errors: list[logging.LogRecord] = []
+    handler = logging.Handler(logging.ERROR)
+    handler.emit = errors.append  # type: ignore[method-assign]
+    uvicorn_log = logging.getLogger("uvicorn.error")
+    uvicorn_log.addHandler(handler)
+    try:
+        server.__exit__(None, None, None)  # closes the recording (the module's last test)
+    finally:
+        uvicorn_log.removeHandler(handler)
+    assert not errors, [r.getMessage() for r in errors]  # the two loops shut down cleanly (no lifespan error)
     commands = [(c["source"], c["command"]["command"]) for c in read_session(session_path).payloads(schemas.COMMANDS)]
     estops = [source for source, name in commands if name == "estop"]
     # Per parametrized run: one agent, a selection and the swarm from REST; one from the UI path; the last one.
