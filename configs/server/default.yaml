@@ -33,7 +33,7 @@ physical:                # the mavlink agents (docs/user-guide.md, "Physical age
   setpoints: position    # position (SET_POSITION_TARGET_LOCAL_NED) or attitude (SET_ATTITUDE_TARGET)
   drag_feedforward: true # position setpoints: + nominal rotor drag at the reference velocity (PX4 has no drag model)
   link:
-    heartbeat_timeout_s: 1.5   # no HEARTBEAT for this long -> link_lost [s]
+    heartbeat_timeout_s: 2.0   # no HEARTBEAT for this long -> link_lost [s] (PX4 beats at 1 Hz)
     setpoint_rate_hz: 50       # offboard stream [Hz]
     estop_level: kill          # kill = force-disarm, terminate = DO_FLIGHTTERMINATION
     mocap_message: vision_position_estimate  # or odometry

@@ -139,6 +139,10 @@ class FlightManager:
             self._hold_yaw[started] = yaw[started]
         if command in (Command.LAND, Command.ESTOP, Command.DISARM, Command.TOUCHDOWN):
             self.goal[accepted] = np.nan
+        if command == Command.LINK_RESTORED:
+            # The mission ended with the link: it hovers where it is and the goal goes, so that
+            # "hovering" never reads as "arrived" (the operator sends the goal again).
+            self.goal[started] = np.nan
         return result
 
     def references(self, time_s: float, telemetry: Telemetry, planned: TrajectorySample | None) -> TrajectorySample:

@@ -49,7 +49,7 @@ class LinkConfig(StrictModel):
 
     connections: list[str] = Field(default_factory=list)
     """URLs: udpin:HOST:PORT, udpout:HOST:PORT, tcp:HOST:PORT, serial:DEV:BAUD."""
-    heartbeat_timeout_s: float = Field(default=1.5, gt=0.0)
+    heartbeat_timeout_s: float = Field(default=2.0, gt=0.0)
     """No HEARTBEAT for this long -> link_lost [s]."""
     setpoint_rate_hz: float = Field(default=50.0, ge=20.0, le=500.0)
     """Offboard setpoint stream rate [Hz]; PX4 needs > 2 Hz, we keep >= 20 Hz."""

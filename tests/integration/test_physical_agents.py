@@ -202,11 +202,15 @@ def test_offboard_stream_stopping_engages_the_vehicle_failsafe_and_the_gcs_shows
         assert state[agent]["link_ok"]  # not a link loss: the heartbeats still arrive
         assert health(http)["modes"][agent] in ("AUTO.LOITER", "AUTO.LAND")
         ui = ui_of(server)
-        deadline = time.monotonic() + 2.0
-        while "vehicle failsafe" not in ui.panel.table.content and time.monotonic() < deadline:
+        def notified() -> bool:
+            return any(title == f"Agent {agent}" and "offboard signal lost" in text.lower()
+                       for title, text in list(ui.notices))
+
+        deadline = time.monotonic() + 2.0  # the table and the notification come from the UI loop's next ticks
+        while not ("vehicle failsafe" in ui.panel.table.content and notified()) and time.monotonic() < deadline:
             time.sleep(0.05)
         assert "vehicle failsafe" in ui.panel.table.content, ui.panel.table.content
-        assert any(title == f"Agent {agent}" and "offboard signal lost" in text.lower() for title, text in ui.notices)
+        assert notified(), list(ui.notices)
         # The emulator's failsafe goes on from hold to land (COM_OBL_HOLD_T = 2 s); the status follows.
         state = wait_for(http, lambda s: "AUTO.LAND" in (s[agent]["status_reason"] or ""), 5, "failsafe landing")
         assert "landing" in state[agent]["status_reason"].lower()
