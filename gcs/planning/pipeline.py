@@ -56,6 +56,8 @@ _REPLAN_ESTIMATE_WEIGHT = 0.2
 _QUEUED = "queued for replanning (planning budget)"
 _CULL_SLACK_M2 = 1e-9
 """Rounding allowance of the swept-box cull in the conflict check [m^2]."""
+_HELD_POINT_M = 0.01
+"""Positions of a stationary agent closer than this [m] block as one point (keep-out cells)."""
 
 
 class PipelineConfig(PlannerConfig):
@@ -256,20 +258,27 @@ class PipelinePlanner(Planner):
         pieces = [np.zeros(0, dtype=np.int64)]
         # An agent already inside the keep-out of a holding one is let out (not walled in).
         walls = np.linalg.norm(inputs.position[others] - p, axis=1) > keep_out + search.grid.resolution_m
-        for r in np.unique(keep_out[walls]):  # one call per distinct keep-out radius (usually one)
-            pieces.append(search.blocked_cells(inputs.position[others[walls & (keep_out == r)]], float(r)))
+        walled, walled_keep_out = others[walls], keep_out[walls]
+        for r in np.unique(walled_keep_out):  # one call per distinct keep-out radius (usually one)
+            pieces.append(search.blocked_cells(self._held_points(walled[walled_keep_out == r], inputs), float(r)))
         blocked = np.concatenate(pieces)
         goal = self._goal[agent]
         factors = (self.config.time_factor, *(self.config.time_factor * f for f in self.config.retime_factors))
         outcome = search.plan(p, v, a, inputs.time_s, goal, self._limits(radius, factors[0]), blocked)
         if outcome.polynomial is None:
-            self._stop(agent, inputs, start, outcome.status, outcome.message)
+            message = outcome.message
+            if outcome.goal_blocked:
+                occupants = self._goal_occupants(goal, walled, walled_keep_out, inputs)
+                message = f"goal slot occupied by agent(s) {', '.join(str(int(j)) for j in occupants)}"
+            self._stop(agent, inputs, start, outcome.status, message)
             return
         candidate = outcome.polynomial
         hit, when = self._candidate_conflicts(agent, candidate, inputs, stationary)
         slowed = False
         for factor in factors[1:]:
-            if hit.size == 0 or outcome.corridor is None:
+            # Flying slower helps only against moving agents; against a holding one it merely pushes the
+            # conflict past the horizon, and the full-speed retry meets it again (an agent creeping forever).
+            if hit.size == 0 or outcome.corridor is None or np.any(stationary[hit]):
                 break
             retimed = fit_in_corridor(
                 outcome.corridor, v, a, inputs.time_s, self._limits(radius, factor), self.world, grid=search.grid
@@ -292,7 +301,10 @@ class PipelinePlanner(Planner):
                     candidate, hit, slowed = detour.polynomial, d_hit, False
         if hit.size:
             names = ", ".join(str(int(j)) for j in hit)
-            self._stop(agent, inputs, start, PlanStatus.TRACKING, f"waiting for agent(s) {names}")
+            if np.all(stationary[hit]):  # they will not move out of the way by themselves: say so
+                self._stop(agent, inputs, start, PlanStatus.NO_PATH, f"path blocked by holding agent(s) {names}")
+            else:
+                self._stop(agent, inputs, start, PlanStatus.TRACKING, f"waiting for agent(s) {names}")
             return
         self._broadcast(agent, candidate)
         self._status[agent] = PlanStatus.TRACKING
@@ -300,6 +312,29 @@ class PipelinePlanner(Planner):
         self._retry_at_s[agent] = np.inf
         # A slowed (re-timed) plan is retried at full speed once the conflict may have passed.
         self._speedup_at_s[agent] = inputs.time_s + self.config.retry_interval_s if slowed else np.inf
+
+    def _held_points(self, agents: np.ndarray, inputs: PlanningInput) -> np.ndarray:
+        """Where stationary `agents` are [m] (M, 3): measured now and their broadcast (hold or braking)
+        positions over the conflict horizon, the positions the trajectory conflict check compares with."""
+        _, planned = self._horizon_positions(inputs.time_s)  # (T, N, 3)
+        points = np.concatenate([inputs.position[agents], planned[:, agents].reshape(-1, 3)])
+        # A hold repeats one point T times: keep one per _HELD_POINT_M (the blocked cells are exact per point).
+        _, first = np.unique(np.round(points / _HELD_POINT_M), axis=0, return_index=True)
+        return points[np.sort(first)]
+
+    def _goal_occupants(
+        self, goal: np.ndarray, agents: np.ndarray, keep_out: np.ndarray, inputs: PlanningInput
+    ) -> np.ndarray:
+        """The stationary `agents` whose keep-out (radii `keep_out` [m]) covers the goal's cell."""
+        assert self._search is not None
+        search = self._search
+        goal_cell = search.flat_of(search.grid.index_of(goal[None])[0])
+        hit = [
+            int(j)
+            for j, r in zip(agents, keep_out, strict=True)
+            if goal_cell in search.blocked_cells(self._held_points(np.array([j]), inputs), float(r))
+        ]
+        return np.array(hit if hit else agents[np.argsort(np.linalg.norm(inputs.position[agents] - goal, axis=1))[:1]])
 
     def _stop(self, agent: int, inputs: PlanningInput, start: list[np.ndarray], status: int, message: str) -> None:
         """Hold: brake to rest from the current reference state and retry later."""
@@ -380,9 +415,12 @@ class PipelinePlanner(Planner):
             elif status == PlanStatus.TRACKING:
                 need[i] = bool(stray[i]) or t >= self._speedup_at_s[i]
                 urgency[i] = _URGENCY_STRAYED if stray[i] else _URGENCY_RETRY
-                close = np.linalg.norm(inputs.position[i] - goal) <= self.config.goal_tolerance_m
+                tolerance = self.config.goal_tolerance_m
+                close = np.linalg.norm(inputs.position[i] - goal) <= tolerance
                 if not need[i] and t >= end_time[i] and close:
                     self._status[i] = PlanStatus.REACHED
+                elif not need[i] and t >= end_time[i] and np.linalg.norm(reference.position[i] - goal) > tolerance:
+                    need[i], urgency[i] = True, _URGENCY_RETRY  # the trajectory ended short of the goal: retry
         # Stopped agents (braking, waiting to retry) hold too: everyone avoids them.
         stationary = (
             ~controlled

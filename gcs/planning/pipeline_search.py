@@ -38,6 +38,7 @@ class SearchOutcome:
         message: why, for the operator ('' when fine).
         corridor: the corridor used (for drawing and tests), or None.
         cells: the A* path cells (P, 3), or None.
+        goal_blocked: the goal cell is among the `blocked` cells (another agent holds there): NO_PATH.
     """
 
     polynomial: Polynomial | None
@@ -45,6 +46,7 @@ class SearchOutcome:
     message: str
     corridor: Corridor | None = None
     cells: np.ndarray | None = None
+    goal_blocked: bool = False
 
 
 class AgentSearch:
@@ -80,30 +82,85 @@ class AgentSearch:
         self.corridor_growth_m = corridor_growth_m
         self.max_expansions = max_expansions
         self.heuristic_weight = heuristic_weight
-        self._ball_cache: dict[float, np.ndarray] = {}
+        self._reach_cache: dict[float, np.ndarray] = {}
 
-    def _ball_offsets(self, radius_m: float) -> np.ndarray:
-        """Cell steps (K, 3) within `radius_m` [m] (plus half a cell) of a cell, cached per radius."""
-        offsets = self._ball_cache.get(radius_m)
+    def _reach_offsets(self, radius_m: float) -> np.ndarray:
+        """Cell steps (K, 3) whose cell box can come within `radius_m` [m] of a point in cell (0, 0, 0), cached."""
+        offsets = self._reach_cache.get(radius_m)
         if offsets is None:
             resolution = self.grid.resolution_m
-            reach = int(np.ceil(radius_m / resolution))
+            reach = int(np.ceil(radius_m / resolution)) + 1
             span = np.arange(-reach, reach + 1)
             steps = np.stack(np.meshgrid(span, span, span, indexing="ij"), axis=-1).reshape(-1, 3)
-            steps = steps[np.linalg.norm(steps, axis=1) * resolution <= radius_m + 0.5 * resolution]
-            self._ball_cache[radius_m] = offsets = steps
+            # Box-to-box gap between the point's cell and the stepped cell (a lower bound of the point's gap).
+            gap_m = np.linalg.norm(np.maximum(np.abs(steps) - 1, 0), axis=1) * resolution
+            self._reach_cache[radius_m] = offsets = steps[gap_m < radius_m]
         return offsets
 
     def blocked_cells(self, centres_m: np.ndarray, radius_m: float) -> np.ndarray:
-        """Flat padded indices (int64, may repeat) of the cells within `radius_m` [m] of any point (K, 3) [m]."""
+        """Flat padded indices (int64, may repeat) of the cells whose box comes closer than `radius_m` [m]
+        to any point (K, 3) [m].
+
+        Exact per cell box (not by cell centre), so that every point of every other cell is at least
+        `radius_m` from each point: a path, corridor or trajectory kept in the free cells then clears the
+        points by the same distance the trajectory conflict check asks for.
+        """
         if centres_m.size == 0:
             return np.zeros(0, dtype=np.int64)
         grid = self.grid
-        cells = (grid.index_of(centres_m)[:, None, :] + self._ball_offsets(float(radius_m))[None]).reshape(-1, 3)
+        centres_m = np.atleast_2d(centres_m)
+        steps = self._reach_offsets(float(radius_m))
+        cells = grid.index_of(centres_m)[:, None, :] + steps[None]  # (K, S, 3)
+        offset = np.abs(grid.origin_m + grid.resolution_m * cells - centres_m[:, None, :]) - 0.5 * grid.resolution_m
+        gap = np.maximum(offset, 0.0)
+        near = np.einsum("ksi,ksi->ks", gap, gap) < radius_m * radius_m
+        cells = cells[near]
         inside = np.all((cells >= 0) & (cells < np.array(grid.shape)), axis=1)
         cells = cells[inside] + 1
         sxy, sz = self.search_grid._strides
         return cells @ np.array([sxy, sz, 1], dtype=np.int64)
+
+    def cells_of(self, flat: np.ndarray) -> np.ndarray:
+        """Unpadded cells (M, 3) int64 of flat padded indices (M,) (as `blocked_cells` gives them)."""
+        sxy, sz = self.search_grid._strides
+        i, rest = np.divmod(np.asarray(flat, dtype=np.int64), sxy)
+        j, k = np.divmod(rest, sz)
+        return np.stack([i, j, k], axis=1) - 1
+
+    def flat_of(self, cell: np.ndarray) -> int:
+        """Flat padded index of one unpadded cell (3,) (as `blocked_cells` gives them)."""
+        sxy, sz = self.search_grid._strides
+        return int((cell[0] + 1) * sxy + (cell[1] + 1) * sz + cell[2] + 1)
+
+    def _corridor(self, cells: np.ndarray, start_m: np.ndarray, goal_m: np.ndarray, blocked: np.ndarray) -> Corridor:
+        """The corridor of an A* path, kept out of the `blocked` cells (other agents) as A* was.
+
+        Without this the shortcut and the boxes (static obstacles only) cut back into the keep-out
+        around a holding agent that A* went around, the trajectory conflicts with that agent, and
+        every retry gives the same corridor: the agent waits for an agent that never moves.
+        The prefix sums are rebuilt only over the path's box plus the growth limit, the only cells
+        the shortcut and the boxes can reach (the same corridor as over the whole grid).
+        """
+        grid = self.grid
+        growth = max(0, int(np.floor(self.corridor_growth_m / grid.resolution_m)))
+        low = np.maximum(cells.min(axis=0) - growth, 0)
+        high = np.minimum(cells.max(axis=0) + growth + 1, np.array(grid.shape))
+        taken = self.cells_of(blocked) if blocked.size else np.zeros((0, 3), dtype=np.int64)
+        taken = taken[np.all((taken >= low) & (taken < high), axis=1)]
+        if taken.size == 0:
+            return build_corridor(grid, cells, start_m, goal_m, max_growth_m=self.corridor_growth_m, table=self.table)
+        window = tuple(slice(int(a), int(b)) for a, b in zip(low, high, strict=True))
+        free = grid.free[window].copy()
+        free[tuple((taken - low).T)] = False
+        local = PlanningGrid(
+            origin_m=grid.origin_m + grid.resolution_m * low,
+            resolution_m=grid.resolution_m,
+            free=free,
+            clearance_m=grid.clearance_m[window],
+            component=grid.component[window],
+            inflation_m=grid.inflation_m,
+        )
+        return build_corridor(local, cells - low, start_m, goal_m, max_growth_m=self.corridor_growth_m)
 
     def plan(
         self,
@@ -130,6 +187,8 @@ class AgentSearch:
         start_t, goal_t = tuple(int(v) for v in start_cell), tuple(int(v) for v in goal_cell)
         if grid.component[start_t] != grid.component[goal_t]:
             return SearchOutcome(None, PlanStatus.NO_PATH, "goal unreachable: no free connection from the start")
+        if blocked is not None and blocked.size and self.flat_of(goal_cell) in blocked:
+            return SearchOutcome(None, PlanStatus.NO_PATH, "goal blocked by other agents", goal_blocked=True)
         cells, _, expansions = self.search_grid.search_cells(
             start_t,  # type: ignore[arg-type]
             goal_t,  # type: ignore[arg-type]
@@ -140,7 +199,7 @@ class AgentSearch:
         if cells is None:
             why = "search budget exhausted" if expansions > self.max_expansions else "blocked by other agents"
             return SearchOutcome(None, PlanStatus.NO_PATH, f"no path to the goal ({why})")
-        corridor = build_corridor(grid, cells, position, goal, max_growth_m=self.corridor_growth_m, table=self.table)
+        corridor = self._corridor(cells, position, goal, np.zeros(0, dtype=np.int64) if blocked is None else blocked)
         polynomial = fit_in_corridor(
             corridor,
             velocity,
