@@ -274,6 +274,16 @@ class PipelinePlanner(Planner):
             return
         candidate = outcome.polynomial
         hit, when = self._candidate_conflicts(agent, candidate, inputs, stationary)
+        if hit.size and np.any(stationary[hit]) and blocked.size:
+            # A* went round the holding agents, but the shortcut corridor (static obstacles only) may cut
+            # back through their keep-out; then every retry would give the same corridor, and the agent
+            # would wait for ever for an agent that never moves. Keep the corridor out of them too.
+            strict = search.plan(
+                p, v, a, inputs.time_s, goal, self._limits(radius, factors[0]), blocked, corridor_avoids_blocked=True
+            )
+            if strict.polynomial is not None:
+                outcome, candidate = strict, strict.polynomial
+                hit, when = self._candidate_conflicts(agent, candidate, inputs, stationary)
         slowed = False
         for factor in factors[1:]:
             # Flying slower helps only against moving agents; against a holding one it merely pushes the
@@ -294,7 +304,10 @@ class PipelinePlanner(Planner):
                 r = radius + float(inputs.radius[j]) + self.config.inter_agent_margin_m
                 detour_pieces.append(search.blocked_cells(predicted, r))
             detour_blocked = np.concatenate(detour_pieces)
-            detour = search.plan(p, v, a, inputs.time_s, goal, self._limits(radius, factors[0]), detour_blocked)
+            detour = search.plan(
+                p, v, a, inputs.time_s, goal, self._limits(radius, factors[0]), detour_blocked,
+                corridor_avoids_blocked=True,
+            )  # fmt: skip
             if detour.polynomial is not None:
                 d_hit, _ = self._candidate_conflicts(agent, detour.polynomial, inputs, stationary)
                 if d_hit.size == 0:
@@ -317,10 +330,13 @@ class PipelinePlanner(Planner):
         """Where stationary `agents` are [m] (M, 3): measured now and their broadcast (hold or braking)
         positions over the conflict horizon, the positions the trajectory conflict check compares with."""
         _, planned = self._horizon_positions(inputs.time_s)  # (T, N, 3)
-        points = np.concatenate([inputs.position[agents], planned[:, agents].reshape(-1, 3)])
-        # A hold repeats one point T times: keep one per _HELD_POINT_M (the blocked cells are exact per point).
-        _, first = np.unique(np.round(points / _HELD_POINT_M), axis=0, return_index=True)
-        return points[np.sort(first)]
+        planned = planned[:, agents]
+        measured = inputs.position[agents]
+        # A hold repeats one point T times: one point unless the broadcast moves (braking) or sits apart
+        # from the measured position by more than _HELD_POINT_M (the blocked cells are exact per point).
+        moving = np.any(np.abs(planned - planned[0]) > _HELD_POINT_M, axis=(0, 2))
+        apart = np.any(np.abs(planned[0] - measured) > _HELD_POINT_M, axis=1) & ~moving
+        return np.concatenate([measured, planned[0, apart], planned[:, moving].reshape(-1, 3)])
 
     def _goal_occupants(
         self, goal: np.ndarray, agents: np.ndarray, keep_out: np.ndarray, inputs: PlanningInput

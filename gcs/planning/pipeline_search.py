@@ -82,20 +82,6 @@ class AgentSearch:
         self.corridor_growth_m = corridor_growth_m
         self.max_expansions = max_expansions
         self.heuristic_weight = heuristic_weight
-        self._reach_cache: dict[float, np.ndarray] = {}
-
-    def _reach_offsets(self, radius_m: float) -> np.ndarray:
-        """Cell steps (K, 3) whose cell box can come within `radius_m` [m] of a point in cell (0, 0, 0), cached."""
-        offsets = self._reach_cache.get(radius_m)
-        if offsets is None:
-            resolution = self.grid.resolution_m
-            reach = int(np.ceil(radius_m / resolution)) + 1
-            span = np.arange(-reach, reach + 1)
-            steps = np.stack(np.meshgrid(span, span, span, indexing="ij"), axis=-1).reshape(-1, 3)
-            # Box-to-box gap between the point's cell and the stepped cell (a lower bound of the point's gap).
-            gap_m = np.linalg.norm(np.maximum(np.abs(steps) - 1, 0), axis=1) * resolution
-            self._reach_cache[radius_m] = offsets = steps[gap_m < radius_m]
-        return offsets
 
     def blocked_cells(self, centres_m: np.ndarray, radius_m: float) -> np.ndarray:
         """Flat padded indices (int64, may repeat) of the cells whose box comes closer than `radius_m` [m]
@@ -108,17 +94,23 @@ class AgentSearch:
         if centres_m.size == 0:
             return np.zeros(0, dtype=np.int64)
         grid = self.grid
+        resolution = grid.resolution_m
         centres_m = np.atleast_2d(centres_m)
-        steps = self._reach_offsets(float(radius_m))
-        cells = grid.index_of(centres_m)[:, None, :] + steps[None]  # (K, S, 3)
-        offset = np.abs(grid.origin_m + grid.resolution_m * cells - centres_m[:, None, :]) - 0.5 * grid.resolution_m
-        gap = np.maximum(offset, 0.0)
-        near = np.einsum("ksi,ksi->ks", gap, gap) < radius_m * radius_m
-        cells = cells[near]
-        inside = np.all((cells >= 0) & (cells < np.array(grid.shape)), axis=1)
-        cells = cells[inside] + 1
+        reach = int(np.ceil(radius_m / resolution)) + 1
+        span = np.arange(-reach, reach + 1)  # cell steps along one axis, (L,)
+        base = grid.index_of(centres_m)  # (K, 3)
+        within = (centres_m - grid.centre_of(base)) / resolution  # the point in its cell [cells], in [-1/2, 1/2]
+        # Squared gap [cells^2] per axis from the point to the box of each cell step along it, (K, 3, L);
+        # steps that leave the grid get an infinite gap.
+        gap = np.maximum(np.abs(span[None, None, :] - within[:, :, None]) - 0.5, 0.0) ** 2
+        stepped = base[:, :, None] + span[None, None, :]
+        gap[(stepped < 0) | (stepped >= np.array(grid.shape)[None, :, None])] = np.inf
+        total = gap[:, 0, :, None, None] + gap[:, 1, None, :, None] + gap[:, 2, None, None, :]  # (K, L, L, L)
+        point, step = np.nonzero(total.reshape(len(base), -1) < (radius_m / resolution) ** 2)
         sxy, sz = self.search_grid._strides
-        return cells @ np.array([sxy, sz, 1], dtype=np.int64)
+        strides = np.array([sxy, sz, 1], dtype=np.int64)
+        offsets = (span[:, None, None] * sxy + span[None, :, None] * sz + span[None, None, :]).ravel()
+        return ((base + 1) @ strides)[point] + offsets[step]
 
     def cells_of(self, flat: np.ndarray) -> np.ndarray:
         """Unpadded cells (M, 3) int64 of flat padded indices (M,) (as `blocked_cells` gives them)."""
@@ -138,8 +130,9 @@ class AgentSearch:
         Without this the shortcut and the boxes (static obstacles only) cut back into the keep-out
         around a holding agent that A* went around, the trajectory conflicts with that agent, and
         every retry gives the same corridor: the agent waits for an agent that never moves.
-        The prefix sums are rebuilt only over the path's box plus the growth limit, the only cells
-        the shortcut and the boxes can reach (the same corridor as over the whole grid).
+        The prefix sums are rebuilt over the path's box plus the growth limit only, the only cells
+        the shortcut and the boxes can reach (the same corridor as over the whole grid). That costs
+        a few ms on long paths, so the planner asks for it only when the cheaper corridor conflicts.
         """
         grid = self.grid
         growth = max(0, int(np.floor(self.corridor_growth_m / grid.resolution_m)))
@@ -171,10 +164,14 @@ class AgentSearch:
         goal: np.ndarray,
         limits: BackendLimits,
         blocked: np.ndarray | None = None,
+        *,
+        corridor_avoids_blocked: bool = False,
     ) -> SearchOutcome:
         """Plan from a moving state (3,) each [m, m/s, m/s^2; ENU] at `start_time_s` to rest at `goal` (3,).
 
-        `blocked`: flat padded cells (int64) occupied for this search only (other agents).
+        `blocked`: flat padded cells (int64) occupied for this search only (other agents); A* avoids
+        them, and so do the shortcut and the corridor boxes when `corridor_avoids_blocked` (else
+        these see the static obstacles only and may cut back into blocked cells; cheaper).
         """
         grid = self.grid
         start = _free_cell(grid, position, START_SEARCH_CELLS, limits.check_dt_s)
@@ -199,7 +196,11 @@ class AgentSearch:
         if cells is None:
             why = "search budget exhausted" if expansions > self.max_expansions else "blocked by other agents"
             return SearchOutcome(None, PlanStatus.NO_PATH, f"no path to the goal ({why})")
-        corridor = self._corridor(cells, position, goal, np.zeros(0, dtype=np.int64) if blocked is None else blocked)
+        if corridor_avoids_blocked and blocked is not None and blocked.size:
+            corridor = self._corridor(cells, position, goal, blocked)
+        else:
+            growth_m = self.corridor_growth_m
+            corridor = build_corridor(grid, cells, position, goal, max_growth_m=growth_m, table=self.table)
         polynomial = fit_in_corridor(
             corridor,
             velocity,
