@@ -13,8 +13,9 @@
    for a core, which the CPU time does not.
 3. One `olfati_saber` update for 1000 agents in the 40 x 40 m forest. Target: <= 5 ms.
 
-Both 1 and 2 run `pipeline` with weighted A* (`heuristic_weight` 1.2, `BENCH_HEURISTIC_WEIGHT`);
-the shipped default is optimal A* (1.0), which misses the target of 2 (docs/architecture.md).
+Both 1 and 2 run `pipeline` with weighted A* (`heuristic_weight` 1.2, `BENCH_HEURISTIC_WEIGHT`,
+the shipped default; set here explicitly so the figures stay comparable); optimal A* (1.0)
+misses the target of 2 (docs/architecture.md).
 
 Before 2, the JIT cost of the compiled planning kernels (A*, corridor) is printed: a cold
 compile (a fresh numba cache, in a subprocess) and the warm-up a planner does at
@@ -50,7 +51,7 @@ FOREST_SPEED_M_S = 2.0
 SUCCESS_TARGET = 0.98
 REPLAN_P95_TARGET_MS = 20.0
 BENCH_HEURISTIC_WEIGHT = 1.2
-"""A* heuristic weight of the pipeline runs here (weighted A*; the shipped default is 1.0, see docs/architecture.md)."""
+"""A* heuristic weight of the pipeline runs here (weighted A*, the shipped default; see docs/architecture.md)."""
 FLOCK_AGENTS = 1000
 FLOCK_TARGET_MS = 5.0
 BIG_FOREST_SIDE_M = 40.0

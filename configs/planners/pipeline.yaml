@@ -12,7 +12,7 @@ max_acceleration_m_s2: 3.0     # back-end acceleration limit [m/s^2]
 time_factor: 1.3               # stretch of the trapezoid time allocation [-]
 corridor_growth_m: 1.0         # how far a corridor box may grow beyond its seed [m]
 max_expansions: 150000         # A* budget [cells]
-heuristic_weight: 1.0          # A* f = g + w h [-]: 1 optimal; 1.2 (cost <= 1.2x optimal, ~30x fewer expansions) meets the replan-time target but is not the default (docs/architecture.md)
+heuristic_weight: 1.2          # A* f = g + w h [-]: 1 optimal; 1.2 (cost <= 1.2x optimal, ~30x fewer expansions) meets the replan-time target (docs/architecture.md)
 goal_tolerance_m: 0.2          # REACHED within this distance [m]
 stray_threshold_m: 1.0         # replan from the measured state beyond this tracking error [m]
 inter_agent_margin_m: 0.3      # added to r_i + r_j in trajectory conflict checks [m]
