@@ -145,7 +145,7 @@ class SearchGrid:
         blocked: set[int] | frozenset[int] | np.ndarray = frozenset(),
         heuristic_weight: float = 1.0,
     ) -> tuple[list[tuple[int, int, int]] | None, float, int]:
-        """Optimal path from `start` to `goal` as a list of cells; see `search_cells` (the same search)."""
+        """Path from `start` to `goal` as a list of cells (optimal at weight 1); see `search_cells`."""
         cells, cost, expansions = self.search_cells(
             start, goal, max_expansions=max_expansions, blocked=blocked, heuristic_weight=heuristic_weight
         )
@@ -162,7 +162,9 @@ class SearchGrid:
         blocked: set[int] | frozenset[int] | np.ndarray = frozenset(),
         heuristic_weight: float = 1.0,
     ) -> tuple[np.ndarray | None, float, int]:
-        """Optimal path from `start` to `goal` (unpadded cells), by the compiled kernel.
+        """Path from `start` to `goal` (unpadded cells), by the compiled kernel.
+
+        Optimal at `heuristic_weight` 1; above it, its cost is at most that many times the optimum.
 
         Args:
             start: start cell; must be free.

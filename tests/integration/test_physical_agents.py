@@ -85,6 +85,13 @@ def arm_if_disarmed(http, ids) -> None:
         assert http.post("/api/swarm/arm", json={"agents": disarmed}).status_code == 200
 
 
+def take_off_alone(http, agent: int) -> None:
+    """Arm if needed, take off one agent and wait until it hovers."""
+    arm_if_disarmed(http, [agent])
+    assert http.post(f"/api/agents/{agent}/takeoff").status_code == 200
+    wait_for(http, lambda s: s[agent]["state"] == "hovering", 20, "hovering")
+
+
 def health(http) -> dict:
     return http.get("/api/health").json()["backends"]["mavlink"]
 
@@ -131,9 +138,7 @@ def test_physical_and_virtual_fly_arm_takeoff_goal_land(server, http) -> None:
 def test_mocap_dropout_holds_with_the_reason_in_rest(server, http) -> None:
     physical = physical_of(server)
     agent = 2
-    arm_if_disarmed(http, [agent])
-    assert http.post(f"/api/agents/{agent}/takeoff").status_code == 200
-    wait_for(http, lambda s: s[agent]["state"] == "hovering", 20, "hovering")
+    take_off_alone(http, agent)
     physical.rig.set_mocap_dropout("phys-2", True)
     started = time.monotonic()
     state = wait_for(http, lambda s: "mocap dropout" in (s[agent]["status_reason"] or ""), 3, "dropout reason")
@@ -184,9 +189,7 @@ def test_link_drop_is_link_lost_within_3_s_static_for_the_planner_and_recovers(s
 def test_offboard_stream_stopping_engages_the_vehicle_failsafe_and_the_gcs_shows_it(server, http) -> None:
     physical = physical_of(server)
     agent = 0
-    arm_if_disarmed(http, [agent])
-    assert http.post(f"/api/agents/{agent}/takeoff").status_code == 200
-    wait_for(http, lambda s: s[agent]["state"] == "hovering", 20, "hovering")
+    take_off_alone(http, agent)
     assert health(http)["modes"][agent] == "OFFBOARD"
     # A one-way radio fault: the vehicle's telemetry still comes down, our setpoints no longer reach it.
     physical.rig.set_uplink_down(agent, True)

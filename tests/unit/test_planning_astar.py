@@ -30,6 +30,16 @@ from gcs.virtual_world.world_file import load_world
 pytestmark = pytest.mark.unit
 
 
+def _chain_cost(path, free: np.ndarray, cost: np.ndarray, resolution_m: float) -> float:
+    """Cost of `path`, asserting it is a chain of single, corner-cut-free moves."""
+    total = 0.0
+    for a, b in itertools.pairwise(path):
+        step = np.subtract(b, a)
+        assert np.max(np.abs(step)) == 1 and _move_allowed(free, np.array(a), step)
+        total += resolution_m * np.linalg.norm(step) * 0.5 * (cost[a] + cost[b])
+    return total
+
+
 def _move_allowed(free: np.ndarray, cell: np.ndarray, offset: np.ndarray) -> bool:
     """No corner cutting: every cell of the bounding box of cell and cell + offset is free."""
     shape = np.array(free.shape)
@@ -77,12 +87,7 @@ def test_astar_cost_matches_dijkstra(seed, method):
     assert path[0] == start and path[-1] == goal
     assert path_cost == pytest.approx(expected, rel=1e-9)
     # The returned cells form a valid, corner-cut-free chain whose cost is the reported one.
-    recomputed = 0.0
-    for a, b in itertools.pairwise(path):
-        step = np.subtract(b, a)
-        assert np.max(np.abs(step)) == 1 and _move_allowed(free, np.array(a), step)
-        recomputed += 0.5 * np.linalg.norm(step) * 0.5 * (cost[a] + cost[b])
-    assert recomputed == pytest.approx(path_cost, rel=1e-9)
+    assert _chain_cost(path, free, cost, 0.5) == pytest.approx(path_cost, rel=1e-9)
 
 
 @pytest.mark.parametrize("method", ["search", "reference_search"])
@@ -122,12 +127,7 @@ def test_weighted_astar_is_within_its_bound_and_matches_the_reference(seed, weig
         return
     assert path is not None and path[0] == start and path[-1] == goal
     assert expected - 1e-12 <= path_cost <= weight * expected + 1e-12
-    recomputed = 0.0
-    for a, b in itertools.pairwise(path):
-        step = np.subtract(b, a)
-        assert np.max(np.abs(step)) == 1 and _move_allowed(free, np.array(a), step)
-        recomputed += 0.2 * np.linalg.norm(step) * 0.5 * (cost[a] + cost[b])
-    assert recomputed == pytest.approx(path_cost, rel=1e-9)
+    assert _chain_cost(path, free, cost, 0.2) == pytest.approx(path_cost, rel=1e-9)
 
 
 @pytest.mark.parametrize("seed", range(3))
