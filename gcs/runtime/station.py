@@ -266,24 +266,19 @@ class Station:
 
         An e-stop may be executed from any thread; every other command from the server loop.
         """
+        received = command.received_at_s or self.clock()
+        try:
+            selected = self.registry.select(command.agent_ids)  # the registry is fixed after start-up
+        except UnknownAgentError as error:
+            with self.lock:
+                return self._result(command.command.label, (), "unknown_agent", str(error), received)
         if command.command == Command.ESTOP:  # the fast lane: motors off without waiting for a tick
-            received = command.received_at_s or self.clock()
-            try:
-                selected = self.registry.select(command.agent_ids)
-            except UnknownAgentError as error:
-                with self.lock:
-                    return self._result("estop", (), "unknown_agent", str(error), received)
             return self._estop(selected, received)
         with self.lock:
-            return self._execute(command)
+            return self._execute(command, selected, received)
 
-    def _execute(self, command: OperatorCommand) -> CommandResult:
-        received = command.received_at_s or self.clock()
+    def _execute(self, command: OperatorCommand, selected: np.ndarray, received: float) -> CommandResult:
         name = command.command.label
-        try:
-            selected = self.registry.select(command.agent_ids)
-        except UnknownAgentError as error:
-            return self._result(name, (), "unknown_agent", str(error), received)
         if command.command == Command.MANOEUVRE:
             return self._manoeuvre(command, selected, received)
         if command.command not in (Command.ARM, Command.DISARM, Command.TAKEOFF, Command.LAND, Command.GOAL):
