@@ -171,7 +171,8 @@ def diagnose(
         NoAnalysableFlightError: no fit log or no held-out log is analysable.
         FlightLogError: a log is bad input (the message names the file and the column).
     """
-    if not fit_groups and not holdout_groups and not unanalysed:
+    roles = {u.role for u in unanalysed}
+    if not (fit_groups or "fit" in roles) or not (holdout_groups or "holdout" in roles):
         raise ValueError("need at least one fit flight and one held-out flight")
     nominal = NominalModel.from_vehicle(vehicle)
     skipped = list(unanalysed)
