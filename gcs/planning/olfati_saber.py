@@ -195,12 +195,11 @@ class OlfatiSaberPlanner(Planner):
             return np.zeros_like(position)
         distance, index = cKDTree(position).query(position, k=k)
         valid = (distance < c.perception_radius_m) & (index != np.arange(n)[:, None]) & (distance > _TINY_M)
-        valid[:, -1] &= np.sum(valid[:, :-1], axis=1) < c.max_agents  # at most max_agents besides self
-        safe_index = np.where(valid, index, 0)
-        offset = position[safe_index] - position[:, None, :]  # p_ij, (N, k, 3)
+        valid[:, -1] &= np.count_nonzero(valid[:, :-1], axis=1) < c.max_agents  # at most max_agents besides self
         z = np.where(valid, distance, 1.0)
-        weight = np.where(valid, self.law.phi(z), 0.0)
-        return np.sum(weight[..., None] * offset / z[..., None], axis=1)
+        scale = np.where(valid, self.law.phi(z) / z, 0.0)  # phi(|p_ij|) / |p_ij|, (N, k)
+        # sum_j scale_ij (p_j - p_i), without forming the (N, k, 3) offsets (index is in range even where invalid)
+        return np.einsum("nk,nkd->nd", scale, position[index]) - scale.sum(axis=1)[:, None] * position
 
     def obstacle_acceleration(self, position: np.ndarray, direction: np.ndarray) -> np.ndarray:
         """Beta (and gamma) agent terms (N, 3) [m/s^2] for every obstacle within r0.
@@ -231,7 +230,8 @@ class OlfatiSaberPlanner(Planner):
                 g = beta + c.lambda_m * direction[agent]
                 unit_g, distance_g = _unit(g - p)
                 contribution = contribution + self.law.phi(distance_g - c.d_m)[:, None] * unit_g
-            np.add.at(total, agent, contribution)
+            for axis in range(3):  # scatter-add per agent (bincount is several times faster than np.add.at)
+                total[:, axis] += np.bincount(agent, contribution[:, axis], minlength=total.shape[0])
         return total
 
     def acceleration(self, position: np.ndarray, velocity: np.ndarray, goal: np.ndarray) -> np.ndarray:
