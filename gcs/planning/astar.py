@@ -16,7 +16,9 @@ paths are nearly as short (a 3-D grid whose obstacles span its height: the optim
 floods every height layer around each obstacle). w = 1 (the default) is plain optimal A*.
 
 `SearchGrid` precomputes per-cell move masks, cost factors and flat offsets of the padded
-grid once per map. `search` runs the numba-compiled kernel (`gcs.planning.astar_compiled`,
+grid once per map (or takes masks kept up to date by its owner: `move_masks_at` recomputes
+them for a few cells after the map changed, as the sensed maps of `gcs.planning.sensed_grids` do).
+`search` runs the numba-compiled kernel (`gcs.planning.astar_compiled`,
 ~100x faster); `reference_search` is the plain-Python search (heapq) it must agree with,
 kept as the readable reference for the tests.
 """
@@ -50,6 +52,47 @@ def _check_weight(heuristic_weight: float) -> None:
         raise ValueError(f"heuristic_weight must be a finite number >= 1 (1: optimal A*), got {heuristic_weight}")
 
 
+def _move_requirements() -> tuple[tuple[tuple[int, ...], ...], ...]:
+    """For each move NEIGHBOUR_OFFSETS[k], the offsets of the cells that must be free besides the start cell:
+    every cell of the bounding box of the move (no corner cutting)."""
+    requirements = []
+    for offset in NEIGHBOUR_OFFSETS:
+        axes = np.flatnonzero(offset)
+        needed = []
+        for subset_size in range(1, axes.size + 1):
+            for subset in itertools.combinations(axes, subset_size):
+                partial = np.zeros(3, dtype=int)
+                partial[list(subset)] = offset[list(subset)]
+                needed.append(tuple(int(v) for v in partial))
+        requirements.append(tuple(needed))
+    return tuple(requirements)
+
+
+_MOVE_REQUIREMENTS = _move_requirements()
+
+
+def move_masks_at(padded_free: np.ndarray, cells: np.ndarray) -> np.ndarray:
+    """Move bits (as `SearchGrid` keeps them) of some cells of a padded free grid, int64 (C,).
+
+    Args:
+        padded_free: bool (..., X + 2, Y + 2, Z + 2), free cells with one occupied layer around
+            each grid (leading axes stack independent grids, e.g. one per agent).
+        cells: flat indices (C,) into `padded_free` of interior cells (not in a padding layer).
+    """
+    _, sy, sz = padded_free.shape[-3:]
+    flat = padded_free.reshape(-1)
+    cells = np.asarray(cells, dtype=np.int64)
+    strides = np.array([sy * sz, sz, 1], dtype=np.int64)
+    centre = flat[cells]
+    masks = np.zeros(cells.shape, dtype=np.int64)
+    for bit, needed in enumerate(_MOVE_REQUIREMENTS):
+        allowed = centre.copy()
+        for partial in needed:
+            allowed &= flat[cells + int(np.dot(partial, strides))]
+        masks |= allowed.astype(np.int64) << bit
+    return masks
+
+
 def _move_masks(padded_free: np.ndarray) -> np.ndarray:
     """Bit k set where move NEIGHBOUR_OFFSETS[k] is allowed from the cell (no corner cutting), int64 (padded shape)."""
     sx, sy, sz = padded_free.shape
@@ -61,16 +104,42 @@ def _move_masks(padded_free: np.ndarray) -> np.ndarray:
 
     masks = np.zeros(padded_free.shape, dtype=np.int64)
     centre = padded_free[inner]
-    for bit, offset in enumerate(NEIGHBOUR_OFFSETS):
+    for bit, needed in enumerate(_MOVE_REQUIREMENTS):
         allowed = centre.copy()
-        axes = np.flatnonzero(offset)
-        for subset_size in range(1, axes.size + 1):
-            for subset in itertools.combinations(axes, subset_size):
-                partial = np.zeros(3, dtype=int)
-                partial[list(subset)] = offset[list(subset)]
-                allowed &= shifted(tuple(partial))
+        for partial in needed:
+            allowed &= shifted(partial)
         masks[inner] |= allowed.astype(np.int64) << bit
     return masks
+
+
+@dataclass(eq=False)
+class SearchWorkspace:
+    """Per-cell scratch arrays of the search, shareable by grids of one shape (searches run one at a time).
+
+    best g [m], parent, seen stamp, closed stamp: valid only where the stamp is the current search's.
+    """
+
+    size: int
+    best: np.ndarray = field(init=False, repr=False)
+    parent: np.ndarray = field(init=False, repr=False)
+    seen: np.ndarray = field(init=False, repr=False)
+    closed: np.ndarray = field(init=False, repr=False)
+    stamp: int = field(init=False, default=0)
+
+    def __post_init__(self) -> None:
+        self.best = np.empty(self.size)
+        self.parent = np.empty(self.size, dtype=np.int64)
+        self.seen = np.zeros(self.size, dtype=np.int32)
+        self.closed = np.zeros(self.size, dtype=np.int32)
+
+    def next_stamp(self) -> int:
+        """The stamp of a new search (clearing the stamps when they run out)."""
+        if self.stamp >= _STAMP_LIMIT:
+            self.seen[:] = 0
+            self.closed[:] = 0
+            self.stamp = 0
+        self.stamp += 1
+        return self.stamp
 
 
 @dataclass(eq=False)
@@ -81,25 +150,34 @@ class SearchGrid:
         free: (X, Y, Z) bool, True where the agent's centre may be.
         resolution_m: cell edge [m].
         cost_factor: optional (X, Y, Z) float >= 1 multiplying the length of moves through a cell.
+        move_mask: optional flat int64 move bits of the padded grid (as `move_masks_at` gives them),
+            used as is (not copied): its owner keeps it in step with `free`. None: computed here.
+        workspace: optional scratch arrays shared with other grids of the same shape.
     """
 
     free: np.ndarray
     resolution_m: float
     cost_factor: np.ndarray | None = None
+    move_mask: np.ndarray | None = None
+    workspace: SearchWorkspace | None = None
     _mask: np.ndarray = field(init=False, repr=False)
     _cost: np.ndarray = field(init=False, repr=False)
     _moves: dict[int, tuple[tuple[int, float], ...]] = field(init=False, repr=False, default_factory=dict)
     _strides: tuple[int, int] = field(init=False, repr=False)
     _offsets: np.ndarray = field(init=False, repr=False)
     _lengths: np.ndarray = field(init=False, repr=False)
-    _workspace: tuple[np.ndarray, ...] = field(init=False, repr=False)
-    _stamp: int = field(init=False, repr=False, default=0)
 
     def __post_init__(self) -> None:
         padded = np.pad(self.free, 1, constant_values=False)
         _, sy, sz = padded.shape
         self._strides = (sy * sz, sz)
-        self._mask = _move_masks(padded).ravel()
+        size = padded.size
+        if self.move_mask is None:
+            self._mask = _move_masks(padded).ravel()
+        elif self.move_mask.shape != (size,):
+            raise ValueError(f"move_mask must have shape ({size},) (the padded grid, flat), got {self.move_mask.shape}")
+        else:
+            self._mask = self.move_mask
         cost = np.ones(padded.shape)
         if self.cost_factor is not None:
             if np.any(self.cost_factor < 1.0):
@@ -108,10 +186,10 @@ class SearchGrid:
         self._cost = cost.ravel()
         self._offsets = NEIGHBOUR_OFFSETS @ np.array([self._strides[0], self._strides[1], 1], dtype=np.int64)
         self._lengths = np.linalg.norm(NEIGHBOUR_OFFSETS, axis=1) * self.resolution_m
-        size = self._cost.size
-        # best g [m], parent, seen stamp, closed stamp: valid only where the stamp is the current search's.
-        self._workspace = (np.empty(size), np.empty(size, dtype=np.int64), np.zeros(size, dtype=np.int32),
-                           np.zeros(size, dtype=np.int32))  # fmt: skip
+        if self.workspace is None:
+            self.workspace = SearchWorkspace(size)
+        elif self.workspace.size != size:
+            raise ValueError(f"workspace is for {self.workspace.size} cells, the padded grid has {size}")
 
     @functools.cached_property
     def _python_tables(self) -> tuple[list[int], list[float], tuple[list[int], ...]]:
@@ -187,18 +265,16 @@ class SearchGrid:
             blocked_flat = np.fromiter(blocked, dtype=np.int64, count=len(blocked))
         if np.any(blocked_flat == g):
             return None, math.inf, 0
-        if self._stamp >= _STAMP_LIMIT:
-            self._workspace[2][:] = 0
-            self._workspace[3][:] = 0
-            self._stamp = 0
-        self._stamp += 1
-        best, parent, seen, closed = self._workspace
+        assert self.workspace is not None  # set in __post_init__
+        workspace = self.workspace
+        stamp = workspace.next_stamp()
         # Imported here: numba loads only in the process that searches (the planner's), not in every importer.
         from gcs.planning.astar_compiled import astar_kernel
 
         flat_path, cost, expansions = astar_kernel(
             self._mask, self._cost, self._offsets, self._lengths, self._strides[0], self._strides[1], s, g,
-            max_expansions, blocked_flat, float(self.resolution_m), best, parent, seen, closed, self._stamp,
+            max_expansions, blocked_flat, float(self.resolution_m), workspace.best, workspace.parent, workspace.seen,
+            workspace.closed, stamp,
             float(heuristic_weight),
         )  # fmt: skip
         if flat_path.size == 0:

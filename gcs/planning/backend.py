@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 
@@ -33,7 +34,15 @@ from gcs.planning.trajectory import (
     minimum_jerk_from_state,
     trapezoid_durations,
 )
-from gcs.virtual_world.world import World
+
+
+class ObstacleDistance(Protocol):
+    """What the back-end checks samples against: the world, or what an agent has sensed of it."""
+
+    def distance(self, points: np.ndarray) -> np.ndarray:
+        """Signed distance [m] (or a lower bound of it) from points (M, 3) [m; ENU] to the obstacles -> (M,)."""
+        ...
+
 
 _LIMIT_SLACK = 1.02
 """Tolerated overshoot of the speed and acceleration limits before re-timing [-]."""
@@ -73,7 +82,7 @@ def _segment_of(knots: np.ndarray, t: np.ndarray) -> np.ndarray:
 
 
 def clear_of_obstacles(
-    points: np.ndarray, min_clearance_m: float, world: World, grid: PlanningGrid | None
+    points: np.ndarray, min_clearance_m: float, world: ObstacleDistance, grid: PlanningGrid | None
 ) -> np.ndarray:
     """Points (S, 3) [m] at least `min_clearance_m` [m] from every obstacle (exact) -> bool (S,).
 
@@ -100,7 +109,7 @@ def _sample_checks(
     box_of_sample: np.ndarray,
     corridor: Corridor,
     min_clearance_m: float,
-    world: World,
+    world: ObstacleDistance,
     grid: PlanningGrid | None,
     skip_corridor: np.ndarray,
 ) -> np.ndarray:
@@ -132,7 +141,7 @@ def fit_in_corridor(
     start_acceleration: np.ndarray,
     start_time_s: float,
     limits: BackendLimits,
-    world: World,
+    world: ObstacleDistance,
     *,
     skip_corridor_until_s: float = 0.0,
     skip_corridor_last_s: float = 0.0,
@@ -145,7 +154,7 @@ def fit_in_corridor(
         start_velocity: [m/s] (3,). start_acceleration: [m/s^2] (3,).
         start_time_s: absolute time of the first waypoint [s].
         limits: see `BackendLimits`.
-        world: for the exact clearance check of the samples.
+        world: for the exact clearance check of the samples (the World, or an agent's sensed obstacles).
         skip_corridor_until_s: time after the start [s] during which samples may lie outside
             the corridor (the agent starts inside an inflated zone and leaves it).
         skip_corridor_last_s: the same for the final seconds (a goal inside the inflated zone but

@@ -12,12 +12,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from gcs.planning.astar import SearchGrid
-from gcs.planning.backend import BackendLimits, fit_in_corridor
+from gcs.planning.backend import BackendLimits, ObstacleDistance, fit_in_corridor
 from gcs.planning.base import PlanStatus
 from gcs.planning.corridor import Corridor, build_corridor
 from gcs.planning.grid import PlanningGrid
 from gcs.planning.trajectory import Polynomial
-from gcs.virtual_world.world import World
 
 START_SEARCH_CELLS = 3
 """How far [cells] to look for a free cell when the start lies in the inflated zone."""
@@ -53,18 +52,21 @@ class AgentSearch:
     """The pipeline stages over one planning grid.
 
     Args:
-        world: the virtual world (exact clearance checks of the trajectory samples).
+        world: the obstacles the trajectory samples are checked against exactly (the virtual world,
+            or an agent's sensed obstacles).
         grid: the inflated planning grid.
         clearance_weight: A* cost factor at zero clearance beyond the inflation is 1 + this [-].
         clearance_reference_m: clearance [m] beyond the inflation at which the factor reaches 1.
         corridor_growth_m: box growth limit [m].
         max_expansions: A* expansion budget.
         heuristic_weight: A* heuristic weight (1: optimal; > 1: weighted A*, cost <= weight x optimal).
+        search_grid: the A* grid of `grid` when its owner keeps one up to date (then `clearance_weight`
+            is not applied here); None: built from `grid`.
     """
 
     def __init__(
         self,
-        world: World,
+        world: ObstacleDistance,
         grid: PlanningGrid,
         *,
         clearance_weight: float,
@@ -72,12 +74,15 @@ class AgentSearch:
         corridor_growth_m: float,
         max_expansions: int,
         heuristic_weight: float = 1.0,
+        search_grid: SearchGrid | None = None,
     ) -> None:
         self.world = world
         self.grid = grid
-        extra = np.clip(1.0 - (grid.clearance_m - grid.inflation_m) / clearance_reference_m, 0.0, 1.0)
-        cost = 1.0 + clearance_weight * np.where(grid.free, extra, 0.0)
-        self.search_grid = SearchGrid(grid.free, grid.resolution_m, cost)
+        if search_grid is None:
+            extra = np.clip(1.0 - (grid.clearance_m - grid.inflation_m) / clearance_reference_m, 0.0, 1.0)
+            cost = 1.0 + clearance_weight * np.where(grid.free, extra, 0.0)
+            search_grid = SearchGrid(grid.free, grid.resolution_m, cost)
+        self.search_grid = search_grid
         self.table = grid.summed_occupancy()
         self.corridor_growth_m = corridor_growth_m
         self.max_expansions = max_expansions
