@@ -18,6 +18,14 @@ search), else the agent brakes to a stop and retries at the next update.
 Unreachable goals give NO_PATH with a hold (never a straight line through an obstacle);
 goals inside an obstacle or outside the geofence give REJECTED with the reason.
 
+What the agents plan on (`map`): `world`, the inflated grid of the whole known world, shared by
+all; or `sensed` (Gestelt, DESIGN §5), each agent's own grid of what its simulated range sensor
+has seen of the world, sensed from its current pose at every update before any replan
+(`gcs.planning.sensed_grids`; unknown space is free). A trajectory through a cell that a newly
+sensed obstacle blocked is invalid and replanned like one with a conflict ahead. The goal checks
+stay against the world: a goal inside an obstacle is rejected before anything has sensed it.
+Physical agents sense the same way from the poses that mocap or MAVLink put into their state.
+
 Bounded work per update (`set_update_budget`, used by the server's planner process): the
 agents that need a replan are taken most urgent first — a conflict ahead on the current
 trajectory (invalid path), then a new goal, then strayed from the reference, then retries
@@ -35,7 +43,7 @@ import time
 from typing import Annotated, Literal
 
 import numpy as np
-from pydantic import Field
+from pydantic import Field, model_validator
 
 from gcs.planning.backend import BackendLimits, braking, fit_in_corridor
 from gcs.planning.base import Planner, PlanningInput, PlanStatus, PlanUpdate
@@ -43,6 +51,8 @@ from gcs.planning.config import NonNegativeFloat, PlannerConfig, PositiveFloat
 from gcs.planning.goals import check_goal
 from gcs.planning.grid import PlanningGrid
 from gcs.planning.pipeline_search import AgentSearch
+from gcs.planning.sensed_grids import SensedGrids
+from gcs.planning.sensing_config import SensingConfig
 from gcs.planning.trajectory import Polynomial, TrajectoryBank
 from gcs.types import TrajectorySample
 from gcs.virtual_world.world import World
@@ -94,6 +104,16 @@ class PipelineConfig(PlannerConfig):
     detour: bool = True
     retry_interval_s: PositiveFloat = 1.0
     """How often agents in NO_PATH or stopped retry [s]."""
+    map: Literal["world", "sensed"] = "world"
+    """What agents plan on: the known world, or each agent's log-odds map of what its sensor saw."""
+    sensing: SensingConfig = SensingConfig()
+    """The sensor and map of `map: sensed` (the map's voxels are the planning cells, `resolution_m`)."""
+
+    @model_validator(mode="after")
+    def _sensed_needs_no_clearance_field(self) -> PipelineConfig:
+        if self.map == "sensed" and self.clearance_weight > 0.0:
+            raise ValueError("clearance_weight > 0 needs map: world (a sensed map has no distance field); set it to 0")
+        return self
 
 
 _STOPPED = "stopped"
@@ -106,7 +126,7 @@ class PipelinePlanner(Planner):
         world: the virtual world.
         config: validated parameters.
         count: number of agents N.
-        seed: unused (the pipeline is deterministic); accepted for the common constructor.
+        seed: seed of the sensor noise (`map: sensed`); otherwise unused (the pipeline is deterministic).
     """
 
     name = "pipeline"
@@ -116,7 +136,11 @@ class PipelinePlanner(Planner):
         self.config = config
         self.count = count
         self._search: AgentSearch | None = None
+        self._sensed: SensedGrids | None = None
+        self._rng = np.random.default_rng(seed)
         self._inflation_m = -1.0
+        self.sensing_durations_s: list[float] = []
+        """Wall-clock time of every sensing + map update (`map: sensed`, all agents at once) [s]."""
         self._bank: TrajectoryBank | None = None
         self._horizon_cache: tuple[np.ndarray, np.ndarray] | None = None
         """This update's horizon times (T,) [s] and planned positions (T, N, 3) [m] (see `_conflicts`)."""
@@ -164,7 +188,38 @@ class PipelinePlanner(Planner):
                 heuristic_weight=self.config.heuristic_weight,
             )
             self._inflation_m = inflation
+            if self.config.map == "sensed":
+                self._ensure_sensed(inflation)
         return self._search
+
+    def _ensure_sensed(self, inflation_m: float) -> None:
+        """Create (or re-inflate) the agents' sensed grids over the obstacle-free world (geofence, ground)."""
+        if self._sensed is not None:
+            self._sensed.set_inflation(inflation_m)
+            return
+        c = self.config
+        known = World(bounds=self.world.bounds, geofence=self.world.geofence)  # no obstacles: those are sensed
+        base = PlanningGrid.build(known, resolution_m=c.resolution_m, inflation_m=0.0, min_altitude_m=c.min_altitude_m)
+        self._sensed = SensedGrids(
+            base, self.count, inflation_m, c.sensing.range_sensor(),
+            range_noise_std_m=c.sensing.range_noise_std_m, rng=self._rng,
+        )  # fmt: skip
+
+    def _search_for(self, agent: int) -> AgentSearch:
+        """The search an agent plans with: the shared world one, or its own sensed one."""
+        assert self._search is not None
+        if self._sensed is None:
+            return self._search
+        c = self.config
+        return self._sensed.search(
+            agent, corridor_growth_m=c.corridor_growth_m, max_expansions=c.max_expansions,
+            heuristic_weight=c.heuristic_weight,
+        )  # fmt: skip
+
+    @property
+    def sensed(self) -> SensedGrids | None:
+        """The agents' sensed maps and grids (`map: sensed`, after the first update), for drawing and tests."""
+        return self._sensed
 
     def _limits(self, radius: float, time_factor: float) -> BackendLimits:
         c = self.config
@@ -177,7 +232,7 @@ class PipelinePlanner(Planner):
 
     @property
     def grid(self) -> PlanningGrid | None:
-        """The planning grid (built at the first update), for drawing and tests."""
+        """The planning grid of the known world (built at the first update; `sensed` has the agents' own)."""
         return None if self._search is None else self._search.grid
 
     # -- conflicts ------------------------------------------------------------------------------------
@@ -249,8 +304,8 @@ class PipelinePlanner(Planner):
 
     # -- planning one agent ---------------------------------------------------------------------------
     def _plan_agent(self, agent: int, inputs: PlanningInput, start: list[np.ndarray], stationary: np.ndarray) -> None:
-        assert self._search is not None and self._bank is not None
-        search, radius = self._search, float(inputs.radius[agent])
+        assert self._bank is not None
+        search, radius = self._search_for(agent), float(inputs.radius[agent])
         p, v, a = start
         others = np.flatnonzero(stationary & (np.arange(self.count) != agent))
         keep_out = radius + inputs.radius[others] + self.config.inter_agent_margin_m if others.size else np.zeros(0)
@@ -267,7 +322,7 @@ class PipelinePlanner(Planner):
         if outcome.polynomial is None:
             message = outcome.message
             if outcome.goal_blocked:
-                occupants = self._goal_occupants(goal, walled, walled_keep_out, inputs)
+                occupants = self._goal_occupants(search, goal, walled, walled_keep_out, inputs)
                 message = f"goal slot occupied by agent(s) {', '.join(str(int(j)) for j in occupants)}"
             self._stop(agent, inputs, start, outcome.status, message)
             return
@@ -290,7 +345,7 @@ class PipelinePlanner(Planner):
             if hit.size == 0 or outcome.corridor is None or np.any(stationary[hit]):
                 break
             retimed = fit_in_corridor(
-                outcome.corridor, v, a, inputs.time_s, self._limits(radius, factor), self.world, grid=search.grid
+                outcome.corridor, v, a, inputs.time_s, self._limits(radius, factor), search.world, grid=search.grid
             )
             if retimed is not None:
                 candidate, slowed = retimed, True
@@ -338,11 +393,9 @@ class PipelinePlanner(Planner):
         return np.concatenate([measured, planned[0, apart], planned[:, moving].reshape(-1, 3)])
 
     def _goal_occupants(
-        self, goal: np.ndarray, agents: np.ndarray, keep_out: np.ndarray, inputs: PlanningInput
+        self, search: AgentSearch, goal: np.ndarray, agents: np.ndarray, keep_out: np.ndarray, inputs: PlanningInput
     ) -> np.ndarray:
         """The stationary `agents` whose keep-out (radii `keep_out` [m]) covers the goal's cell."""
-        assert self._search is not None
-        search = self._search
         goal_cell = search.flat_of(search.grid.index_of(goal[None])[0])
         hit = [
             int(j)
@@ -389,6 +442,7 @@ class PipelinePlanner(Planner):
             self._bank = TrajectoryBank(inputs.position, t)
             self._bank.yaw = np.asarray(inputs.yaw, dtype=float).copy()
         self._ensure_search(inputs.radius)
+        newly_blocked = self._sense(inputs)
         self._horizon_cache = None  # filled by the conflict check below, after the goal and status changes
         bank = self._bank
         static = inputs.static if inputs.static.size else np.zeros(self.count, dtype=bool)
@@ -444,6 +498,7 @@ class PipelinePlanner(Planner):
         )
         moving = controlled & (self._status == PlanStatus.TRACKING) & ~np.isfinite(self._retry_at_s)
         conflict = moving & np.any(self._conflicts(inputs, stationary, reference.position), axis=1)
+        conflict |= moving & self._sensed_invalid(newly_blocked, t, end_time)
         need |= conflict
         urgency[conflict] = _URGENCY_CONFLICT
         # Queued from earlier updates (still controlled, with the same goal): keep the more urgent class.
@@ -473,6 +528,28 @@ class PipelinePlanner(Planner):
             replanned[agent] = True
             stationary[agent] = self._status[agent] != PlanStatus.TRACKING or np.isfinite(self._retry_at_s[agent])
         return PlanUpdate(status=self._status.copy(), messages=tuple(self._messages), replanned=replanned)
+
+    def _sense(self, inputs: PlanningInput) -> np.ndarray:
+        """`map: sensed`: every agent senses from its pose now; the cells that became blocked (see `SensedGrids`)."""
+        if self._sensed is None:
+            return np.zeros(0, dtype=np.int64)
+        began = time.perf_counter()
+        newly_blocked = self._sensed.sense(self.world, inputs.position, inputs.yaw)
+        self.sensing_durations_s.append(time.perf_counter() - began)
+        return newly_blocked
+
+    def _sensed_invalid(self, newly_blocked: np.ndarray, time_s: float, end_time_s: np.ndarray) -> np.ndarray:
+        """(N,) bool: the rest of the agent's trajectory passes a cell a newly sensed obstacle blocked."""
+        if self._sensed is None or newly_blocked.size == 0:
+            return np.zeros(self.count, dtype=bool)
+        assert self._bank is not None
+        # Samples a third of a cell apart at full speed, so no blocked cell is stepped over.
+        step_s = self.config.resolution_m / (3.0 * self.config.max_speed_m_s)
+        last_s = float(np.max(end_time_s)) if end_time_s.size else time_s
+        times = time_s + np.arange(0.0, max(last_s - time_s, 0.0) + step_s, step_s)
+        positions = self._bank.positions(times)  # (T, N, 3)
+        relevant = times[:, None] <= end_time_s[None, :] + step_s
+        return self._sensed.crossed(newly_blocked, positions, relevant)
 
     def _defer(self, agents: np.ndarray, urgency: np.ndarray) -> None:
         """Queue agents for the next update; they keep their trajectory (a REACHED one is no longer reached)."""
