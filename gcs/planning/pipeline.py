@@ -166,7 +166,11 @@ class PipelinePlanner(Planner):
         from gcs.planning.astar_compiled import warm_up
 
         self.compile_s = warm_up()
-        """Time the A* warm-up took at construction [s] (JIT compile, or loading the cached code)."""
+        """Time the kernel warm-up took at construction [s] (JIT compile, or loading the cached code)."""
+        if config.map == "sensed":
+            from gcs.planning.sensed_compiled import warm_up as warm_up_sensing
+
+            self.compile_s += warm_up_sensing()
 
     # -- grid and limits ------------------------------------------------------------------------------
     def _ensure_search(self, radius: np.ndarray) -> AgentSearch:

@@ -33,9 +33,11 @@ from gcs.planning.astar import SearchGrid, SearchWorkspace, move_masks_at
 from gcs.planning.grid import PlanningGrid
 from gcs.planning.pipeline_search import AgentSearch
 from gcs.virtual_world.local_map import LocalMaps, LogOddsParams
-from gcs.virtual_world.sensor import RangeSensor, cast
+from gcs.virtual_world.sensor import RangeSensor, Scan, cast
 from gcs.virtual_world.world import World
 
+_SAMPLE_STEP_FRACTION = 0.5
+"""Step along a ray as a fraction of the voxel size [-] (as `LocalMaps.integrate`)."""
 _HALF_CELL_DIAGONAL = 0.5 * math.sqrt(3.0)
 """Farthest a point of a cube is from its centre [cells]."""
 _NEIGHBOURHOOD = np.array([(i, j, k) for i in (-1, 0, 1) for j in (-1, 0, 1) for k in (-1, 0, 1)])
@@ -113,8 +115,12 @@ class SensedGrids:
         self.rng = rng
         shape = base.shape
         corner = base.origin_m - 0.5 * base.resolution_m  # lower corner of cell (0, 0, 0)
-        log_odds = np.zeros((count, *shape), dtype=np.float32)
-        self.maps = LocalMaps(log_odds, np.tile(corner, (count, 1)), base.resolution_m, params or LogOddsParams())
+        self.params = params or LogOddsParams()
+        self.log_odds = np.zeros((count, *shape), dtype=np.float32)
+        """(N, X, Y, Z): each agent's log-odds map (0 unknown), one voxel per planning cell, updated in place."""
+        self._map_origin_m = np.tile(corner, (count, 1))
+        self._marks = np.zeros(self.log_odds.size, dtype=np.int64)
+        self._mark_base = 0
         self.occupied = np.zeros((count, *shape), dtype=bool)
         """(N, X, Y, Z): voxels each agent believes occupied."""
         self.inflation_m = inflation_m
@@ -135,6 +141,11 @@ class SensedGrids:
     @property
     def count(self) -> int:
         return int(self.occupied.shape[0])
+
+    @property
+    def maps(self) -> LocalMaps:
+        """The log-odds maps as `LocalMaps` (a copy), for probability queries and tests."""
+        return LocalMaps(self.log_odds.copy(), self._map_origin_m, self.base.resolution_m, self.params)
 
     def set_inflation(self, inflation_m: float) -> None:
         """Re-inflate every agent's sensed obstacles by `inflation_m` [m] (the maps are kept)."""
@@ -163,15 +174,35 @@ class SensedGrids:
             world, self.sensor, positions_m, yaw_quaternions(yaw_rad),
             range_noise_std_m=self.range_noise_std_m, rng=self.rng,
         )  # fmt: skip
-        self.maps = self.maps.integrate(scan)
-        occupied = self.maps.log_odds > self.maps.params.occupied_log_odds
-        added = np.flatnonzero(occupied & ~self.occupied)
-        removed = np.flatnonzero(self.occupied & ~occupied)
-        self.occupied = occupied
+        added, removed = self._integrate(scan)
+        flat_occupied = self.occupied.reshape(-1)
+        flat_occupied[added] = True
+        flat_occupied[removed] = False
         if added.size == 0 and removed.size == 0:
             return np.zeros(0, dtype=np.int64)
         touched = np.concatenate([self._spread(added, 1), self._spread(removed, -1)])
         return self._refresh(np.unique(touched))
+
+    def _integrate(self, scan: Scan) -> tuple[np.ndarray, np.ndarray]:
+        """Integrate a scan into the maps in place (`LocalMaps.integrate`, compiled); the flat voxels
+        that became occupied and those that stopped being occupied."""
+        from gcs.planning.sensed_compiled import integrate_kernel  # numba loads only where planning runs
+
+        n, rays = scan.ranges_m.shape
+        resolution = self.base.resolution_m
+        step = _SAMPLE_STEP_FRACTION * resolution
+        t = ((np.arange(math.ceil(scan.max_range_m / step)) + 0.5) * step).astype(np.float32)
+        agent_of_ray = np.repeat(np.arange(n, dtype=np.int64), rays)
+        start = ((scan.origins_m - self._map_origin_m) / resolution)[agent_of_ray].astype(np.float32)
+        direction = (scan.directions.reshape(-1, 3) / resolution).astype(np.float32)
+        self._mark_base += 4
+        p = self.params
+        return integrate_kernel(
+            self.log_odds, self._marks, self._mark_base, start, direction,
+            np.ascontiguousarray(scan.ranges_m.reshape(-1), dtype=float), np.ascontiguousarray(scan.hit.reshape(-1)),
+            agent_of_ray, t, float(resolution), float(p.miss_log_odds), float(p.hit_log_odds),
+            float(p.min_log_odds), float(p.max_log_odds), float(p.occupied_log_odds),
+        )  # fmt: skip
 
     def _spread(self, voxels: np.ndarray, sign: int) -> np.ndarray:
         """Add `sign` to the counts of the cells within the inflation of flat voxels (K,); the cells touched."""

@@ -2,20 +2,23 @@
 
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
+from gcs.cli import main
 from gcs.config_files import ConfigError
 from gcs.planning import PlanningInput, PlanStatus, load_planner_config, make_planner
 from gcs.planning.astar import SearchGrid
 from gcs.planning.grid import PlanningGrid
-from gcs.planning.sensed_grids import SensedGrids
+from gcs.planning.scenario_file import load_scenario
+from gcs.planning.sensed_grids import SensedGrids, yaw_quaternions
 from gcs.virtual_world.geofence import AxisAlignedBox
 from gcs.virtual_world.primitives import Cylinders
-from gcs.virtual_world.sensor import RangeSensor
+from gcs.virtual_world.sensor import RangeSensor, cast
 from gcs.virtual_world.world import World
 from gcs.virtual_world.world_file import load_world
 
@@ -174,3 +177,32 @@ def test_sensed_map_config_is_validated():
         load_planner_config("pipeline", {"map": "sensed", "clearance_weight": 1.0})
     with pytest.raises(ConfigError, match="max_range_m"):
         load_planner_config("pipeline", {"map": "sensed", "sensing": {"max_range_m": -1.0}})
+
+
+def test_compiled_integration_matches_the_local_map_reference(rng):
+    world, grids = _sensed_forest(3, noise_m=0.05)
+    reference = grids.maps
+    for _ in range(5):
+        position = rng.uniform([-9.0, -9.0, 0.5], [9.0, 9.0, 3.5], (3, 3))
+        yaw = rng.uniform(-np.pi, np.pi, 3)
+        state = grids.rng.bit_generator.state
+        grids.sense(world, position, yaw)
+        grids.rng.bit_generator.state = state  # the same noise for the reference scan
+        scan = cast(world, grids.sensor, position, yaw_quaternions(yaw), range_noise_std_m=0.05, rng=grids.rng)
+        reference = reference.integrate(scan)
+        np.testing.assert_array_equal(grids.log_odds, reference.log_odds)
+        np.testing.assert_array_equal(grids.occupied, reference.log_odds > reference.params.occupied_log_odds)
+    assert np.any(grids.occupied) and np.any(grids.log_odds < 0.0)
+
+
+@pytest.mark.slow
+def test_forest_scenario_on_sensed_maps_reaches_every_goal_without_collisions(tmp_path):
+    """`gcs scenario run` of the shipped scenario: collisions are counted against the true world."""
+    name = "forest_6_agents_1p5_sensed"
+    assert main(["scenario", "run", name, "--out", str(tmp_path), "--quiet"]) == 0
+    metrics = json.loads((tmp_path / f"{name}_metrics.json").read_text())
+    assert load_scenario(name).planner_config["map"] == "sensed"
+    assert metrics["all_reached"], [a["final_status"] for a in metrics["per_agent"]]
+    assert metrics["total_collisions"] == 0
+    assert metrics["min_obstacle_clearance_m"] > 0.0
+    assert len(metrics["per_agent"]) == 6
