@@ -20,6 +20,7 @@ from gcs.agents.flight import FlightSettings
 from gcs.agents.registry import AgentInfo, AgentRegistry
 from gcs.agents.simulated import SimulatedBackend
 from gcs.control.base import Controller
+from gcs.control.groups import ControllerGroups
 from gcs.control.registry import make_controller
 from gcs.mavlink_link.setpoints import ThrustScale
 from gcs.planning.base import Planner
@@ -188,7 +189,16 @@ def build(
 
     def controller(name: str) -> Controller:
         config = settings.controller_config if name == settings.controller else None
-        return make_controller(name, params, config)
+        gains = settings.physical.attitude_gains.get(name)
+        if not (n_mavlink and settings.physical.setpoints == "attitude" and gains):
+            return make_controller(name, params, config)
+        # Physical agents (the first n_mavlink rows) get gains with margin for the link's delay.
+        physical_params = VehicleParams.from_configs(configs[:n_mavlink])
+        groups = [(slice(0, n_mavlink), make_controller(name, physical_params, gains))]
+        if n_mavlink < len(agents):
+            virtual_params = VehicleParams.from_configs(configs[n_mavlink:])
+            groups.append((slice(n_mavlink, len(agents)), make_controller(name, virtual_params, config)))
+        return ControllerGroups(groups)
 
     make_planner = planner_factory(world, settings, len(agents), in_process=not planner_process)
     planner_name = settings.planner

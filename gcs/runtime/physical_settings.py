@@ -78,6 +78,10 @@ class PhysicalSettings(StrictModel):
     link: LinkConfig = LinkConfig()
     """Link settings (heartbeat timeout, setpoint rate, e-stop level, mocap message); `connections` unused."""
     setpoints: Literal["position", "attitude"] = "position"
+    attitude_gains: dict[str, str] = Field(default_factory=lambda: {"rpt": "rpt_mavlink"})
+    """Attitude setpoints: controller name -> gains preset (configs/controllers/) for the physical agents.
+    Their loop closes through mocap, the link and the autopilot (~65 ms emulated), which the virtual
+    agents' gains do not tolerate; a controller not listed flies them with its ordinary config."""
     drag_feedforward: bool = True
     """Position setpoints: add the rotor drag of the agents' nominal vehicle at the reference velocity
     to the acceleration feed-forward (Gestelt eq. 4, as RPT does for virtual agents). Off, PX4's
