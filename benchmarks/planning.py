@@ -12,6 +12,9 @@
    load average are printed beside it: on a shared machine the wall time includes waiting
    for a core, which the CPU time does not.
 3. One `olfati_saber` update for 1000 agents in the 40 x 40 m forest. Target: <= 5 ms.
+4. Replan time per agent of `pipeline` with `map: sensed` (each agent plans on its own log-odds
+   map of what its lidar saw, `SENSED_MAP`) for N = 10 in the same scenario as 2, and the
+   sensing + map update of all agents per planning tick (not part of the replan figure).
 
 Both 1 and 2 run `pipeline` with weighted A* (`heuristic_weight` 1.2, `BENCH_HEURISTIC_WEIGHT`,
 the shipped default; set here explicitly so the figures stay comparable); optimal A* (1.0)
@@ -157,6 +160,46 @@ def replan_times(world: World, count: int, repeats: int) -> bool:
     return p95 <= REPLAN_P95_TARGET_MS
 
 
+SENSED_MAP = {"map": "sensed", "sensing": {"horizontal_rays": 90, "vertical_rays": 12, "max_range_m": 5.0}}
+"""Sensor of the sensed-map figure (as configs/scenarios/forest_6_agents_1p5_sensed.yaml)."""
+SENSED_AGENTS = 10
+
+
+def sensed_replan_times(world: World, count: int, repeats: int) -> bool:
+    """Replan time per agent on sensed maps (target as for the known world) and the sensing cost per tick."""
+    rows = int(np.ceil(count / 2))
+    y = np.linspace(-BIG_FOREST_SIDE_M / 2 + 1.5, BIG_FOREST_SIDE_M / 2 - 1.5, rows)
+    starts = np.array([[x, yy, 1.5] for x in (-19.0, -17.5) for yy in y])[:count]
+    goals = np.array([[x, yy, 1.5] for x in (19.0, 17.5) for yy in y[::-1]])[:count]
+    spec = ScenarioFile(
+        name=f"bench_sensed_replan_{count}",
+        world="forest",
+        count=count,
+        starts=Placement(points_m=[tuple(p) for p in starts]),  # type: ignore[misc]
+        goals=Placement(points_m=[tuple(p) for p in goals]),  # type: ignore[misc]
+        planner="pipeline",
+        planner_config={"max_speed_m_s": FOREST_SPEED_M_S, "heuristic_weight": BENCH_HEURISTIC_WEIGHT, **SENSED_MAP},
+        dynamics="point_mass",
+        duration_s=20.0,
+        stop_when_all_reached=False,
+    )
+    wall, cpu, sensing = [], [], []
+    for repeat in range(repeats):
+        run = run_scenario(spec, world=world)
+        wall.append(1000.0 * run.replan_s)
+        cpu.append(1000.0 * run.replan_cpu_s)
+        sensing.append(1000.0 * run.sensing_s)
+        print(f"  sensed N = {count:3d} run {repeat + 1}/{repeats}: replan wall {_percentiles(wall[-1])}; "
+              f"sensing + map update per tick {_percentiles(sensing[-1])}; {_load()}", flush=True)  # fmt: skip
+    all_wall, all_cpu, all_sensing = np.concatenate(wall), np.concatenate(cpu), np.concatenate(sensing)
+    p95 = float(np.percentile(all_wall, 95))
+    print(f"sensed-map replan N = {count:3d}: {wall[0].size} agent-replans x {repeats} runs, "
+          f"wall {_percentiles(all_wall)} (target p95 <= {REPLAN_P95_TARGET_MS:.0f} ms); "
+          f"thread CPU {_percentiles(all_cpu)}; sensing + map update of all {count} agents per tick "
+          f"{_percentiles(all_sensing)} ({all_sensing.size} ticks)", flush=True)  # fmt: skip
+    return p95 <= REPLAN_P95_TARGET_MS
+
+
 def flock_step(world: World) -> bool:
     rng = np.random.default_rng(0)
     n = FLOCK_AGENTS
@@ -197,10 +240,15 @@ def main() -> int:
     parser.add_argument("--forests", type=int, default=50)
     parser.add_argument("--dynamics", choices=("quadrotor", "point_mass"), default="quadrotor")
     parser.add_argument("--skip-forests", action="store_true")
+    parser.add_argument("--only-sensed", action="store_true", help="only the sensed-map replan timing (4)")
     parser.add_argument("--repeats", type=int, default=3, help="runs of each replan-timing scenario (pooled)")
     args = parser.parse_args()
     ok = True
     world = big_forest()
+    if args.only_sensed:
+        ok = sensed_replan_times(world, SENSED_AGENTS, args.repeats)
+        print("all targets met" if ok else "some targets missed")
+        return 0 if ok else 1
     ok &= flock_step(world)
     compile_times()
     print(f"replan timing (heuristic_weight {BENCH_HEURISTIC_WEIGHT}): wall time is the target's figure; "
@@ -208,6 +256,7 @@ def main() -> int:
           f"beside it because wall time includes waiting for a core on a busy machine; {_load()}")  # fmt: skip
     for count in (10, 50, 100):
         ok &= replan_times(world, count, args.repeats)
+    ok &= sensed_replan_times(world, SENSED_AGENTS, args.repeats)
     if not args.skip_forests:
         print(f"{args.forests} seeded forests, {FOREST_AGENTS} agents at {FOREST_SPEED_M_S} m/s, {args.dynamics}:")
         ok &= forest_success(args.forests, args.dynamics)

@@ -62,6 +62,7 @@ class AgentSearch:
         heuristic_weight: A* heuristic weight (1: optimal; > 1: weighted A*, cost <= weight x optimal).
         search_grid: the A* grid of `grid` when its owner keeps one up to date (then `clearance_weight`
             is not applied here); None: built from `grid`.
+        table: `grid.summed_occupancy()` when the caller has it; None: computed here.
     """
 
     def __init__(
@@ -75,6 +76,7 @@ class AgentSearch:
         max_expansions: int,
         heuristic_weight: float = 1.0,
         search_grid: SearchGrid | None = None,
+        table: np.ndarray | None = None,
     ) -> None:
         self.world = world
         self.grid = grid
@@ -83,7 +85,7 @@ class AgentSearch:
             cost = 1.0 + clearance_weight * np.where(grid.free, extra, 0.0)
             search_grid = SearchGrid(grid.free, grid.resolution_m, cost)
         self.search_grid = search_grid
-        self.table = grid.summed_occupancy()
+        self.table = grid.summed_occupancy() if table is None else table
         self.corridor_growth_m = corridor_growth_m
         self.max_expansions = max_expansions
         self.heuristic_weight = heuristic_weight

@@ -115,6 +115,8 @@ class ScenarioRun:
     replan_s: np.ndarray
     wall_s: float
     replan_cpu_s: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    sensing_s: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    """Wall time of each update's sensing + map update of all agents [s] (`pipeline` with `map: sensed`)."""
 
 
 def run_scenario(
@@ -174,6 +176,7 @@ def run_scenario(
         dynamics.step(reference, steps_per_control)
     replan = np.asarray(getattr(planner, "replan_durations_s", []), dtype=float)
     replan_cpu = np.asarray(getattr(planner, "replan_cpu_s", []), dtype=float)
+    sensing = np.asarray(getattr(planner, "sensing_durations_s", []), dtype=float)
     return ScenarioRun(
         spec=spec,
         world=world,
@@ -188,6 +191,7 @@ def run_scenario(
         replan_s=replan,
         wall_s=time.perf_counter() - began,
         replan_cpu_s=replan_cpu,
+        sensing_s=sensing,
     )
 
 

@@ -88,7 +88,11 @@ def compute_metrics(run: ScenarioRun) -> dict[str, Any]:
         "total_collisions": int(np.sum(obstacle_collisions)) + pair_total,
         "min_obstacle_clearance_m": float(np.min(clearance)),
         "min_inter_agent_distance_m": float(np.min(gap)) if N > 1 else None,
-        "planner_timing": {"update": _timing(run.planner_call_s), "agent_replan": _timing(run.replan_s)},
+        "planner_timing": {
+            "update": _timing(run.planner_call_s),
+            "agent_replan": _timing(run.replan_s),
+            **({"sensing": _timing(run.sensing_s)} if run.sensing_s.size else {}),
+        },
         "per_agent": agents,
     }
 

@@ -1,10 +1,12 @@
-"""Compiled (numba) log-odds integration of the sensed maps, in place, reporting the voxels that flip.
+"""Compiled (numba) kernels of the sensed maps: log-odds integration in place, and the prefix sums of a grid.
 
 Does exactly what `gcs.virtual_world.local_map.LocalMaps.integrate` does (its numpy reference;
 the tests compare them): rays sampled every half voxel, free up to half a voxel before a hit
 (to the end on a miss), each voxel updated at most once per scan and agent, hits winning over
 misses, clamped. It writes into the maps instead of copying them and returns the voxels whose
 occupied state changed, so a tick costs the samples of the scan rather than the size of the maps.
+`summed_occupancy_kernel` is `PlanningGrid.summed_occupancy` (the corridor's box lookups) in one pass,
+rebuilt for an agent whenever its sensed grid changed.
 """
 
 from __future__ import annotations
@@ -118,4 +120,30 @@ def warm_up() -> float:
         log_odds, np.zeros(8, dtype=np.int64), 4, rays, rays + 1.0, np.ones(1), np.ones(1, dtype=bool),
         np.zeros(1, dtype=np.int64), np.full(1, 0.5, dtype=np.float32), 1.0, -0.4, 0.85, -2.0, 3.5, 0.0,
     )  # fmt: skip
+    summed_occupancy_kernel(np.ones((2, 2, 2), dtype=bool))
     return time.perf_counter() - began
+
+
+@njit(cache=True)
+def summed_occupancy_kernel(free: np.ndarray) -> np.ndarray:
+    """`PlanningGrid.summed_occupancy` of a free grid (X, Y, Z) bool: prefix sums (X+1, Y+1, Z+1) int32.
+
+    One pass of running sums per axis (numpy's three `cumsum`s cost ~15 ms on a 200 x 200 x 20 grid).
+    """
+    nx, ny, nz = free.shape
+    table = np.zeros((nx + 1, ny + 1, nz + 1), dtype=np.int32)
+    for i in range(nx):
+        for j in range(ny):
+            running = 0
+            for k in range(nz):
+                running += 0 if free[i, j, k] else 1
+                table[i + 1, j + 1, k + 1] = running
+    for i in range(1, nx + 1):
+        for j in range(2, ny + 1):
+            for k in range(1, nz + 1):
+                table[i, j, k] += table[i, j - 1, k]
+    for i in range(2, nx + 1):
+        for j in range(1, ny + 1):
+            for k in range(1, nz + 1):
+                table[i, j, k] += table[i - 1, j, k]
+    return table

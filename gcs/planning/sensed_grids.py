@@ -25,6 +25,7 @@ planned before its obstacle was seen and must be replanned (`crossed`).
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -33,6 +34,7 @@ from gcs.planning.astar import SearchGrid, SearchWorkspace, move_masks_at
 from gcs.planning.grid import PlanningGrid
 from gcs.planning.pipeline_search import AgentSearch
 from gcs.virtual_world.local_map import LocalMaps, LogOddsParams
+from gcs.virtual_world.primitives import Boxes, Cylinders, Spheres
 from gcs.virtual_world.sensor import RangeSensor, Scan, cast
 from gcs.virtual_world.world import World
 
@@ -60,17 +62,55 @@ def yaw_quaternions(yaw_rad: np.ndarray) -> np.ndarray:
     return np.stack([np.cos(half), zeros, zeros, np.sin(half)], axis=-1)
 
 
+def within_reach(world: World, positions_m: np.ndarray, range_m: float) -> World:
+    """The world with only the obstacles whose bounding box comes within `range_m` [m] of a position (N, 3).
+
+    A ray of that range cannot meet the others, so a cast against this world gives the same scan for
+    a fraction of the (rays x obstacles) work in a large world.
+    """
+    if world.obstacle_count == 0:
+        return world
+    boxes = world.obstacle_bounding_boxes()  # (K, 2, 3)
+    points = np.atleast_2d(positions_m)
+    gap = np.maximum(np.maximum(boxes[None, :, 0] - points[:, None], points[:, None] - boxes[None, :, 1]), 0.0)
+    near = np.any(np.einsum("nkd,nkd->nk", gap, gap) <= range_m**2, axis=0)
+    if np.all(near):
+        return world
+    split = np.cumsum([world.cylinders.count, world.boxes.count])
+    cylinders, boxes_kept, spheres = (np.flatnonzero(part) for part in np.split(near, split))
+    c, b, p = world.cylinders, world.boxes, world.spheres
+    return replace(
+        world,
+        cylinders=Cylinders(
+            c.center_xy_m[cylinders], c.radius_m[cylinders], c.z_min_m[cylinders], c.z_max_m[cylinders]
+        ),
+        boxes=Boxes(b.center_m[boxes_kept], b.half_size_m[boxes_kept], b.yaw_rad[boxes_kept]),
+        spheres=Spheres(p.center_m[spheres], p.radius_m[spheres]),
+    )
+
+
 class SensedObstacles:
     """One agent's occupied voxels as obstacles for the back-end's exact sample checks (`ObstacleDistance`).
 
     Args:
-        centres_m: centres of the occupied voxels [m; ENU], (K, 3).
-        resolution_m: voxel edge [m].
+        occupied: (X, Y, Z) bool, the agent's occupied voxels (read when first asked: a snapshot).
+        grid: the planning grid whose cells they are.
     """
 
-    def __init__(self, centres_m: np.ndarray, resolution_m: float) -> None:
-        self._tree = cKDTree(centres_m) if len(centres_m) else None
-        self._half_diagonal_m = _HALF_CELL_DIAGONAL * resolution_m
+    def __init__(self, occupied: np.ndarray, grid: PlanningGrid) -> None:
+        self._occupied = occupied
+        self._grid = grid
+        self._half_diagonal_m = _HALF_CELL_DIAGONAL * grid.resolution_m
+        self._tree: cKDTree | None = None
+        self._built = False
+
+    def _nearest(self) -> cKDTree | None:
+        """The voxel centres' k-d tree, built on first use (most plans never ask)."""
+        if not self._built:
+            cells = np.argwhere(self._occupied)
+            self._tree = cKDTree(self._grid.centre_of(cells)) if len(cells) else None
+            self._built = True
+        return self._tree
 
     def distance(self, points: np.ndarray) -> np.ndarray:
         """A lower bound [m] of the distance from points (M, 3) [m] to the occupied cubes -> (M,).
@@ -79,9 +119,10 @@ class SensedObstacles:
         is that close to its centre); +inf when nothing has been sensed.
         """
         points = np.atleast_2d(points)
-        if self._tree is None:
+        tree = self._nearest()
+        if tree is None:
             return np.full(points.shape[0], np.inf)
-        nearest, _ = self._tree.query(points)
+        nearest, _ = tree.query(points)
         return np.asarray(nearest, dtype=float) - self._half_diagonal_m
 
 
@@ -134,6 +175,7 @@ class SensedGrids:
         self.masks = np.repeat(base_search._mask[None], count, axis=0)
         """(N, padded cells): A* move bits of each agent's grid, in step with `padded_free`."""
         self._workspace = SearchWorkspace(base_padded.size)
+        self._one_component = np.ones(shape, dtype=np.int32)  # read only: every agent's grid shares it
         self.version = np.zeros(count, dtype=np.int64)
         """(N,): bumped whenever an agent's blocked cells change (cached searches are rebuilt)."""
         self._searches: dict[int, tuple[int, AgentSearch]] = {}
@@ -170,8 +212,9 @@ class SensedGrids:
         Returns:
             Cells that became blocked, as sorted flat indices into (N, X, Y, Z).
         """
+        nearby = within_reach(world, positions_m, self.sensor.max_range_m)
         scan = cast(
-            world, self.sensor, positions_m, yaw_quaternions(yaw_rad),
+            nearby, self.sensor, positions_m, yaw_quaternions(yaw_rad),
             range_noise_std_m=self.range_noise_std_m, rng=self.rng,
         )  # fmt: skip
         added, removed = self._integrate(scan)
@@ -271,19 +314,20 @@ class SensedGrids:
         at its expansion budget instead).
         """
         free = np.ascontiguousarray(self.padded_free[agent, 1:-1, 1:-1, 1:-1])
+        clearance = np.full(free.shape, -np.inf)
+        clearance[free] = self.inflation_m
         return PlanningGrid(
             origin_m=self.base.origin_m,
             resolution_m=self.base.resolution_m,
             free=free,
-            clearance_m=np.where(free, self.inflation_m, -np.inf),
-            component=free.astype(np.int32),
+            clearance_m=clearance,
+            component=self._one_component,
             inflation_m=self.inflation_m,
         )
 
     def obstacles(self, agent: int) -> SensedObstacles:
         """Agent's occupied voxels as obstacles for the back-end."""
-        cells = np.argwhere(self.occupied[agent])
-        return SensedObstacles(self.base.centre_of(cells), self.base.resolution_m)
+        return SensedObstacles(self.occupied[agent].copy(), self.base)
 
     def search(
         self, agent: int, *, corridor_growth_m: float, max_expansions: int, heuristic_weight: float
@@ -293,12 +337,15 @@ class SensedGrids:
         version = int(self.version[agent])
         if cached is not None and cached[0] == version:
             return cached[1]
+        from gcs.planning.sensed_compiled import summed_occupancy_kernel
+
         grid = self.grid(agent)
         search_grid = SearchGrid(grid.free, grid.resolution_m, move_mask=self.masks[agent], workspace=self._workspace)
         search = AgentSearch(
             self.obstacles(agent), grid,
             clearance_weight=0.0, clearance_reference_m=1.0, corridor_growth_m=corridor_growth_m,
             max_expansions=max_expansions, heuristic_weight=heuristic_weight, search_grid=search_grid,
+            table=summed_occupancy_kernel(grid.free),
         )  # fmt: skip
         self._searches[agent] = (version, search)
         return search

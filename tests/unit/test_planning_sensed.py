@@ -206,3 +206,24 @@ def test_forest_scenario_on_sensed_maps_reaches_every_goal_without_collisions(tm
     assert metrics["total_collisions"] == 0
     assert metrics["min_obstacle_clearance_m"] > 0.0
     assert len(metrics["per_agent"]) == 6
+
+
+def test_compiled_prefix_sums_match_the_grid_reference(rng):
+    from gcs.planning.sensed_compiled import summed_occupancy_kernel
+
+    free = rng.random((7, 5, 4)) < 0.7
+    grid = PlanningGrid(np.zeros(3), 1.0, free, np.zeros(free.shape), np.ones(free.shape, dtype=np.int32), 0.0)
+    np.testing.assert_array_equal(summed_occupancy_kernel(free), grid.summed_occupancy())
+
+
+def test_culling_obstacles_out_of_reach_gives_the_same_scan(rng):
+    from gcs.planning.sensed_grids import within_reach
+
+    world = load_world("forest")
+    sensor = RangeSensor.lidar(60, 8, max_range_m=4.0)
+    position = np.array([[-8.0, -8.0, 1.5], [-6.0, -7.0, 2.0]])
+    nearby = within_reach(world, position, sensor.max_range_m)
+    assert 0 < nearby.obstacle_count < world.obstacle_count
+    full, culled = cast(world, sensor, position), cast(nearby, sensor, position)
+    np.testing.assert_array_equal(culled.ranges_m, full.ranges_m)
+    assert np.any(full.hit)
