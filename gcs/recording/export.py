@@ -17,15 +17,18 @@ from gcs.recording import schemas
 from gcs.recording.reader import RecordingError, SessionData
 
 
-def _column(payloads: list[dict[str, Any]], agent_id: str, key: str) -> tuple[np.ndarray, np.ndarray]:
-    """Times (K,) and values (K, ...) of one agent's `key` in messages that include the agent."""
+def _column(batches: list[dict[str, Any]], agent_id: str, key: str) -> tuple[np.ndarray, np.ndarray]:
+    """Times (K,) and values (K, ...) of one agent's `key` in the batches (`t` (T,), `key` (T, N, ...)) that
+    include the agent."""
     times, values = [], []
-    for payload in payloads:
-        ids = payload["ids"]
+    for batch in batches:
+        ids = batch["ids"]
         if agent_id in ids:
-            times.append(payload["t"])
-            values.append(payload[key][ids.index(agent_id)])
-    return np.asarray(times, dtype=float), np.asarray(values, dtype=float)
+            times.append(batch["t"])
+            values.append(batch[key][:, ids.index(agent_id)])
+    if not times:
+        return np.zeros(0), np.zeros(0)
+    return np.concatenate(times), np.concatenate(values)
 
 
 def _hold(source_t: np.ndarray, values: np.ndarray, t: np.ndarray) -> np.ndarray:

@@ -4,6 +4,11 @@
 not need the footer: a file whose writer died (kill -9) is read up to its last complete
 chunk, and `SessionData.complete` says whether the footer was there. `recover_session`
 rewrites such a file as a normal, indexed MCAP.
+
+The binary channels (`schemas.BINARY`: states, references, setpoints) decode to batches:
+dicts with `t` (T,), `ids` (N,) and arrays (T, N, ...) (float64); state batches carry
+`flight_states` as labels (T, N). Files from before the binary channels (one JSON message
+per sample) decode to the same batches of one sample.
 """
 
 from __future__ import annotations
@@ -19,7 +24,7 @@ from mcap.records import Channel, Footer, Message, Schema
 from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType, Writer
 
-from gcs.recording import schemas
+from gcs.recording import cdr, schemas
 
 
 class RecordingError(ValueError):
@@ -44,7 +49,13 @@ class SessionData:
     error: str = ""
 
     def payloads(self, topic: str) -> list[Any]:
+        """Decoded messages of `topic` in file order (batches of samples on the binary channels)."""
         return [payload for _, payload in self.messages.get(topic, [])]
+
+    def sample_times(self, topic: str) -> np.ndarray:
+        """Times [s] of every sample of a binary channel (states, references, setpoints), in file order."""
+        batches = [payload["t"] for payload in self.payloads(topic)]
+        return np.concatenate(batches) if batches else np.zeros(0)
 
     def states(self) -> StateSeries:
         """The agent-state channel as arrays (the agent set must not change during the session)."""
@@ -78,14 +89,18 @@ class StateSeries:
         changed = next((i for i, p in enumerate(payloads) if tuple(p["ids"]) != ids), None)
         if changed is not None:
             raise RecordingError(f"{path}: the agent set changes at state message {changed}; read it per message")
+
+        def joined(key: str) -> np.ndarray:
+            return np.concatenate([p[key] for p in payloads])
+
         return StateSeries(
-            t=np.array([p["t"] for p in payloads]),
+            t=joined("t"),
             ids=ids,
-            flight_states=np.array([p["flight_states"] for p in payloads]),
-            position=np.array([p["position"] for p in payloads], dtype=float),
-            velocity=np.array([p["velocity"] for p in payloads], dtype=float),
-            quaternion=np.array([p["quaternion"] for p in payloads], dtype=float),
-            body_rates=np.array([p["body_rates"] for p in payloads], dtype=float),
+            flight_states=joined("flight_states"),
+            position=joined("position"),
+            velocity=joined("velocity"),
+            quaternion=joined("quaternion"),
+            body_rates=joined("body_rates"),
         )
 
     def at(self, t_s: float) -> int:
@@ -117,14 +132,47 @@ def read_session(path: str | Path) -> SessionData:
         raise RecordingError(f"{path}: not an MCAP file ({error or 'empty'})")
     data = SessionData(path=path, complete=complete, error="" if complete else error or "no footer")
     topics: dict[int, str] = {}
+    binary: dict[int, bool] = {}
     for record in records:
         if isinstance(record, Channel):
             topics[record.id] = record.topic
+            binary[record.id] = record.message_encoding == "cdr"
         elif isinstance(record, Message):
             t_s = record.log_time * 1e-9
-            data.messages[topics[record.channel_id]].append((t_s, orjson.loads(record.data)))
+            topic = topics[record.channel_id]
+            if binary[record.channel_id]:
+                payload = _decode_batch(path, topic, record.data)
+            else:
+                payload = orjson.loads(record.data)
+                if topic in schemas.BINARY:  # a file from before the binary channels: one sample per message
+                    payload = _json_sample_as_batch(payload)
+            data.messages[topic].append((t_s, payload))
             data.last_time_s = t_s
     return data
+
+
+def _decode_batch(path: Path, topic: str, data: bytes) -> dict[str, Any]:
+    """A binary message as a batch: `t` (T,), `ids` (N,), arrays (T, N[, k]) float64, flight-state labels."""
+    definition = schemas.BINARY.get(topic)
+    if definition is None:
+        raise RecordingError(f"{path}: binary messages on {topic}, which this version does not know")
+    fields = cdr.decode(definition, data)
+    t, ids = fields.pop("t"), fields.pop("ids")
+    batch: dict[str, Any] = {"t": t.astype(float), "ids": ids}
+    labels = fields.pop("flight_state_labels", None)
+    shape = (len(t), len(ids))
+    for name, values in fields.items():
+        shaped = values.reshape(shape + ((schemas.AXES[name],) if name in schemas.AXES else ()))
+        batch[name] = np.asarray(labels)[shaped] if name == "flight_states" else shaped.astype(float)
+    return batch
+
+
+def _json_sample_as_batch(payload: dict[str, Any]) -> dict[str, Any]:
+    batch: dict[str, Any] = {"t": np.array([payload["t"]], dtype=float), "ids": payload["ids"]}
+    for name, values in payload.items():
+        if name not in ("t", "ids"):
+            batch[name] = np.array([values]) if name == "flight_states" else np.array([values], dtype=float)
+    return batch
 
 
 @dataclass(frozen=True)

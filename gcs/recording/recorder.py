@@ -1,10 +1,12 @@
 """`SessionRecorder`: one MCAP file per session, flushed at least every second.
 
-The recorder is a thin adapter: the server hands it arrays, it encodes them as JSON
-(orjson, numpy-aware) on the channels of `gcs.recording.schemas` and writes zstd chunks.
-`flush()` closes the open chunk and pushes it to the OS, so a crash (even kill -9) loses
-at most `flush_interval_s` of data: the stream reader of `gcs.recording.reader` recovers
-every closed chunk of a file that has no footer.
+The recorder is a thin adapter: the server hands it arrays. The high-rate channels (agent
+states, references, setpoints) are collected into batches of `schemas.SAMPLES_PER_MESSAGE`
+samples and written as binary CDR messages (`gcs.recording.cdr`: whole numpy arrays, no
+per-value work); everything else is JSON (orjson). Chunks are zstd-compressed.
+`flush()` writes the open batches, closes the open chunk and pushes it to the OS, so a crash
+(even kill -9) loses at most `flush_interval_s` of data: the stream reader of
+`gcs.recording.reader` recovers every closed chunk of a file that has no footer.
 """
 
 from __future__ import annotations
@@ -18,19 +20,55 @@ import numpy as np
 import orjson
 from mcap.writer import CompressionType, Writer
 
-from gcs.recording import schemas
+from gcs.agents.state_machine import FlightState
+from gcs.recording import cdr, schemas
 from gcs.types import AttitudeTarget, QuadState, TrajectorySample
 
 DEFAULT_FLUSH_INTERVAL_S = 1.0
 POSITION_DECIMALS = 5
-"""Recorded precision: 10 um for positions, 1e-5 for the rest: below any mocap noise."""
-FOXGLOVE_POSE_PERIOD_S = 0.05
-"""Foxglove's pose channel is decimated to 20 Hz; the full-rate state channel has everything."""
+"""Recorded precision: the binary channels are float32 (7 significant digits: under 10 um for positions
+within 100 m of the origin); the Foxglove poses are rounded to 1e-5 (10 um). Below any mocap noise."""
+FOXGLOVE_POSE_PERIOD_S = 0.1
+"""Foxglove's pose channel is decimated to 10 Hz (it is for viewing); the state channel has every sample."""
+FLIGHT_STATE_LABELS = tuple(state.label for state in sorted(FlightState))
+"""Flight-state code -> label, as written in every state message."""
+_CODE_OF_LABEL = {label: code for code, label in enumerate(FLIGHT_STATE_LABELS)}
 _JSON_OPTIONS = orjson.OPT_SERIALIZE_NUMPY
 
 
 def _ns(t_s: float) -> int:
     return max(0, round(t_s * 1e9))
+
+
+class _Batch:
+    """Samples of one binary channel not written yet, in pieces of one or more samples of the same agents
+    (own copies, in the channel's dtypes)."""
+
+    def __init__(self, definition: cdr.MessageDefinition) -> None:
+        self.dtypes = {name: cdr.dtype_of(kind) for name, kind, _ in definition.fields if kind != "string"}
+        self.fields_in = sorted(set(self.dtypes) - {"t"})
+        self.count = 0
+        self.ids: Sequence[str] = ()
+        self.pieces: list[dict[str, np.ndarray]] = []
+
+    def fits(self, ids: Sequence[str]) -> bool:
+        return not self.count or ids is self.ids or list(ids) == list(self.ids)
+
+    def add(self, t_s: np.ndarray, ids: Sequence[str], fields: dict[str, np.ndarray]) -> None:
+        if not self.count:
+            self.ids = ids
+        # Copies (the caller may reuse its arrays) in the written dtypes; shapes are checked by the reader's reshape.
+        piece = {name: np.array(value, dtype=self.dtypes[name]) for name, value in fields.items()}
+        piece["t"] = np.array(t_s, dtype=float).reshape(-1)
+        self.pieces.append(piece)
+        self.count += len(piece["t"])
+
+    def take(self) -> tuple[np.ndarray, Sequence[str], dict[str, np.ndarray]]:
+        pieces = self.pieces
+        fields = {name: np.concatenate([p[name] for p in pieces]) if len(pieces) > 1 else pieces[0][name]
+                  for name in pieces[0]}
+        self.count, self.pieces = 0, []
+        return fields.pop("t"), self.ids, fields
 
 
 class SessionRecorder:
@@ -62,6 +100,16 @@ class SessionRecorder:
             self._channels[topic] = self._writer.register_channel(
                 topic=topic, message_encoding="json", schema_id=schema_id
             )
+        for topic, definition in schemas.BINARY.items():
+            schema_id = self._writer.register_schema(
+                name=definition.name, encoding="ros2msg", data=definition.text.encode()
+            )
+            self._channels[topic] = self._writer.register_channel(
+                topic=topic, message_encoding="cdr", schema_id=schema_id
+            )
+        self._batches = {topic: _Batch(definition) for topic, definition in schemas.BINARY.items()}
+        self._encoded_ids: tuple[Sequence[str], bytes] = ((), cdr.encode_strings([]))
+        self._labels = cdr.encode_strings(FLIGHT_STATE_LABELS)
         self._clock = clock
         self._flush_interval_s = flush_interval_s
         self._last_flush = clock()
@@ -75,24 +123,69 @@ class SessionRecorder:
         """Longest time between two flushes [s]."""
         return self._flush_interval_s
 
-    def _write(self, topic: str, t_s: float, payload: dict[str, Any]) -> None:
+    def _add(self, topic: str, t_s: float, data: bytes) -> None:
         if self.closed:
             raise RuntimeError(f"{self.path}: recording is closed")
         stamp = _ns(t_s)
         self._writer.add_message(
-            channel_id=self._channels[topic],
-            log_time=stamp,
-            publish_time=stamp,
-            data=orjson.dumps(payload, option=_JSON_OPTIONS),
-            sequence=self._sequence,
+            channel_id=self._channels[topic], log_time=stamp, publish_time=stamp, data=data, sequence=self._sequence
         )
         self._sequence += 1
         self.message_count += 1
+
+    def _maybe_flush(self) -> None:
         if self._clock() - self._last_flush >= self._flush_interval_s:
             self.flush()
 
+    def _write(self, topic: str, t_s: float, payload: dict[str, Any]) -> None:
+        self._add(topic, t_s, orjson.dumps(payload, option=_JSON_OPTIONS))
+        self._maybe_flush()
+
+    def record_samples(
+        self, topic: str, t_s: np.ndarray, ids: Sequence[str], fields: dict[str, np.ndarray]
+    ) -> None:
+        """T samples of a binary channel (`schemas.BINARY`) at once: times `t_s` (T,) [s], the agents `ids` (N,)
+        and every field of the channel but `t` and `ids` as an array (T, N, ...) (flight states as `FlightState`
+        codes). Batched: written when at least `schemas.SAMPLES_PER_MESSAGE` samples are pending (or the agents
+        change, or at a flush)."""
+        if self.closed:
+            raise RuntimeError(f"{self.path}: recording is closed")
+        batch = self._batches[topic]
+        if sorted(fields) != batch.fields_in:
+            raise ValueError(f"{topic}: fields {', '.join(sorted(fields))}; expected {', '.join(batch.fields_in)}")
+        if topic == schemas.STATES:
+            self._poses(np.reshape(t_s, -1), fields["position"], fields["quaternion"])
+        if not batch.fits(ids):
+            self._write_batch(topic)
+        batch.add(t_s, ids, fields)
+        if batch.count >= schemas.SAMPLES_PER_MESSAGE:
+            self._write_batch(topic)
+        self._maybe_flush()
+
+    def _poses(self, t_s: np.ndarray, position: np.ndarray, quaternion: np.ndarray) -> None:
+        """The Foxglove pose channel, decimated to `FOXGLOVE_POSE_PERIOD_S`."""
+        for i, t in enumerate(t_s.tolist()):
+            if t - self._last_pose_t >= FOXGLOVE_POSE_PERIOD_S - 1e-9:
+                self._last_pose_t = t
+                self._add(schemas.FOXGLOVE_POSES, t, orjson.dumps(_foxglove_poses(t, position[i], quaternion[i])))
+
+    def _write_batch(self, topic: str) -> None:
+        batch = self._batches[topic]
+        if not batch.count:
+            return
+        t, ids, fields = batch.take()
+        if ids is not self._encoded_ids[0]:
+            self._encoded_ids = (ids, cdr.encode_strings(list(ids)))
+        values: dict[str, Any] = {"t": t, "ids": self._encoded_ids[1], **fields}
+        if topic == schemas.STATES:
+            values["flight_state_labels"] = self._labels
+        # The message is logged at its last sample, when the batch was complete.
+        self._add(topic, float(t[-1]), cdr.encode(schemas.BINARY[topic], values))
+
     def flush(self) -> None:
-        """Close the current chunk and hand it to the OS (survives a crash of this process)."""
+        """Write the open batches, close the current chunk and hand it to the OS (survives a crash of this process)."""
+        for topic in self._batches:
+            self._write_batch(topic)
         self._writer.flush()
         self._stream.flush()
         self._last_flush = self._clock()
@@ -127,51 +220,35 @@ class SessionRecorder:
             },
         )
 
-    def record_states(self, t_s: float, ids: Sequence[str], flight_states: Sequence[str], state: QuadState) -> None:
-        ids = list(ids)
-        self._write(
-            schemas.STATES,
-            t_s,
-            {
-                "t": t_s,
-                "ids": ids,
-                "flight_states": list(flight_states),
-                "position": state.position.round(POSITION_DECIMALS),
-                "velocity": state.velocity.round(POSITION_DECIMALS),
-                "quaternion": state.quaternion.round(POSITION_DECIMALS),
-                "body_rates": state.body_rates.round(POSITION_DECIMALS),
-            },
-        )
-        if t_s - self._last_pose_t >= FOXGLOVE_POSE_PERIOD_S:
-            self._last_pose_t = t_s
-            self._write(schemas.FOXGLOVE_POSES, t_s, _foxglove_poses(t_s, state))
+    def record_states(
+        self, t_s: float, ids: Sequence[str], flight_states: Sequence[str] | np.ndarray, state: QuadState
+    ) -> None:
+        """One sample of every agent's state; `flight_states` (N,) are labels or `FlightState` codes."""
+        codes = np.asarray(flight_states)
+        if codes.dtype.kind in "UO":
+            codes = np.array([_CODE_OF_LABEL[str(label)] for label in codes])
+        self.record_samples(schemas.STATES, np.array([t_s]), ids, {
+            "flight_states": codes[None],
+            "position": state.position[None],
+            "velocity": state.velocity[None],
+            "quaternion": state.quaternion[None],
+            "body_rates": state.body_rates[None],
+        })
 
     def record_references(self, t_s: float, ids: Sequence[str], reference: TrajectorySample) -> None:
-        self._write(
-            schemas.REFERENCES,
-            t_s,
-            {
-                "t": t_s,
-                "ids": list(ids),
-                "position": reference.position.round(POSITION_DECIMALS),
-                "velocity": reference.velocity.round(POSITION_DECIMALS),
-                "acceleration": reference.acceleration.round(POSITION_DECIMALS),
-                "yaw": np.asarray(reference.yaw, dtype=float).round(POSITION_DECIMALS),
-            },
-        )
+        self.record_samples(schemas.REFERENCES, np.array([t_s]), ids, {
+            "position": reference.position[None],
+            "velocity": reference.velocity[None],
+            "acceleration": reference.acceleration[None],
+            "yaw": np.broadcast_to(np.asarray(reference.yaw, dtype=float), (1, len(ids))),
+        })
 
     def record_setpoints(self, t_s: float, ids: Sequence[str], command: AttitudeTarget) -> None:
-        self._write(
-            schemas.SETPOINTS,
-            t_s,
-            {
-                "t": t_s,
-                "ids": list(ids),
-                "thrust": command.thrust.round(POSITION_DECIMALS),
-                "quaternion": command.quaternion.round(POSITION_DECIMALS),
-                "acceleration": command.acceleration.round(POSITION_DECIMALS),
-            },
-        )
+        self.record_samples(schemas.SETPOINTS, np.array([t_s]), ids, {
+            "thrust": command.thrust[None],
+            "quaternion": command.quaternion[None],
+            "acceleration": command.acceleration[None],
+        })
 
     def record_command(self, t_s: float, source: str, command: dict[str, Any], result: dict[str, Any]) -> None:
         self._write(schemas.COMMANDS, t_s, {"t": t_s, "source": source, "command": command, "result": result})
@@ -180,9 +257,11 @@ class SessionRecorder:
         self._write(schemas.EVENTS, t_s, {"t": t_s, "kind": kind, "data": data})
 
     def close(self) -> None:
-        """Write the summary and footer (a file closed this way needs no recovery)."""
+        """Write the open batches, the summary and the footer (a file closed this way needs no recovery)."""
         if self.closed:
             return
+        for topic in self._batches:
+            self._write_batch(topic)
         self._writer.finish()
         self._stream.close()
         self.closed = True
@@ -194,9 +273,10 @@ class SessionRecorder:
         self.close()
 
 
-def _foxglove_poses(t_s: float, state: QuadState) -> dict[str, Any]:
+def _foxglove_poses(t_s: float, position: np.ndarray, quaternion: np.ndarray) -> dict[str, Any]:
+    """A `foxglove.PosesInFrame` of positions (N, 3) and quaternions wxyz (N, 4)."""
     # One vectorized pass to plain floats (x, y, z, qx, qy, qz, qw rows); only the dict shells are per agent.
-    rows = np.concatenate([state.position, state.quaternion[:, [1, 2, 3, 0]]], axis=1).round(POSITION_DECIMALS)
+    rows = np.concatenate([position, quaternion[:, [1, 2, 3, 0]]], axis=1).round(POSITION_DECIMALS)
     poses = [
         {"position": {"x": x, "y": y, "z": z}, "orientation": {"x": qx, "y": qy, "z": qz, "w": qw}}
         for x, y, z, qx, qy, qz, qw in rows.tolist()

@@ -1,15 +1,21 @@
-"""Channels and JSON schemas of a session recording (MCAP, JSON message encoding).
+"""Channels and schemas of a session recording (MCAP).
 
-Foxglove well-known schemas are used where one fits, so Foxglove shows the swarm and the
-world without plugins: `foxglove.PosesInFrame` for agent poses and `foxglove.SceneUpdate`
-for obstacles. Our own schemas (prefix `gcs.`) carry the full state arrays and are
-documented in docs/recording.md. All positions are ENU world [m], quaternions wxyz
-body->world in our own schemas (Foxglove's use x, y, z, w fields by name).
+The three high-rate channels (agent states at 100 Hz, references and setpoints at the control
+rate) are binary: ROS 2 CDR with `ros2msg` schemas (`BINARY`), each message a batch of up to
+`SAMPLES_PER_MESSAGE` consecutive samples of every agent, arrays row-major (sample, agent,
+axis) in float32. Everything else is JSON with JSON-schema schemas (`SCHEMAS`). Foxglove
+well-known schemas are used where one fits, so Foxglove shows the swarm and the world without
+plugins: `foxglove.PosesInFrame` for agent poses and `foxglove.SceneUpdate` for obstacles.
+Our own schemas (prefix `gcs`) are documented in docs/recording.md. All positions are ENU
+world [m], quaternions wxyz body->world in our own schemas (Foxglove's use x, y, z, w fields
+by name).
 """
 
 from __future__ import annotations
 
 from typing import Any
+
+from gcs.recording.cdr import MessageDefinition
 
 STATES = "/gcs/agents/state"
 AGENTS = "/gcs/agents/meta"
@@ -22,9 +28,60 @@ CONFIG = "/gcs/config"
 FOXGLOVE_POSES = "/foxglove/agents"
 FOXGLOVE_SCENE = "/foxglove/world"
 
-_NUMBER_ROWS: dict[str, Any] = {"type": "array", "items": {"type": "array", "items": {"type": "number"}}}
 _NUMBERS: dict[str, Any] = {"type": "array", "items": {"type": "number"}}
 _STRINGS: dict[str, Any] = {"type": "array", "items": {"type": "string"}}
+
+
+SAMPLES_PER_MESSAGE = 10
+"""Samples per message of a binary channel (0.1 s of states at 100 Hz): few, large records, so the per-record
+cost of the MCAP writer is paid ten times less often. A flush writes a shorter batch."""
+
+_T = ("t", "float64", "server clock [s] of each sample, shape (T,)")
+_IDS = ("ids", "string", "agent ids, shape (N,): column i of every array is agent ids[i]")
+
+BINARY: dict[str, MessageDefinition] = {
+    STATES: MessageDefinition(
+        "gcs_msgs/msg/AgentStates",
+        (
+            _T,
+            _IDS,
+            ("flight_state_labels", "string", "name of each flight-state code"),
+            ("flight_states", "uint8", "flight-state codes (index into flight_state_labels), shape (T, N)"),
+            ("position", "float32", "[m; ENU world], shape (T, N, 3)"),
+            ("velocity", "float32", "[m/s; ENU world], shape (T, N, 3)"),
+            ("quaternion", "float32", "attitude w, x, y, z body->world, shape (T, N, 4)"),
+            ("body_rates", "float32", "[rad/s; body FLU], shape (T, N, 3)"),
+        ),
+        "gcs agent states: T consecutive samples of N agents, arrays row-major (sample, agent, axis).",
+    ),
+    REFERENCES: MessageDefinition(
+        "gcs_msgs/msg/References",
+        (
+            _T,
+            _IDS,
+            ("position", "float32", "[m; ENU world], shape (T, N, 3)"),
+            ("velocity", "float32", "[m/s], shape (T, N, 3)"),
+            ("acceleration", "float32", "[m/s^2], shape (T, N, 3)"),
+            ("yaw", "float32", "[rad], shape (T, N)"),
+        ),
+        "gcs position-controller references: T consecutive control ticks of N agents, row-major.",
+    ),
+    SETPOINTS: MessageDefinition(
+        "gcs_msgs/msg/Setpoints",
+        (
+            _T,
+            _IDS,
+            ("thrust", "float32", "collective thrust command [N], shape (T, N)"),
+            ("quaternion", "float32", "attitude setpoint w, x, y, z body->world, shape (T, N, 4)"),
+            ("acceleration", "float32", "acceleration setpoint [m/s^2; ENU world], shape (T, N, 3)"),
+        ),
+        "gcs controller outputs: T consecutive control ticks of N agents, row-major.",
+    ),
+}
+"""Binary channels: topic -> CDR message definition (schema encoding ros2msg, message encoding cdr)."""
+
+AXES: dict[str, int] = {"position": 3, "velocity": 3, "acceleration": 3, "quaternion": 4, "body_rates": 3}
+"""Trailing axis length of the (T, N, k) arrays of the binary channels (others are (T, N))."""
 
 
 def _object(title: str, description: str, properties: dict[str, Any]) -> dict[str, Any]:
@@ -38,22 +95,7 @@ def _object(title: str, description: str, properties: dict[str, Any]) -> dict[st
 
 
 SCHEMAS: dict[str, tuple[str, dict[str, Any]]] = {
-    STATES: (
-        "gcs.AgentStates",
-        _object(
-            "gcs.AgentStates",
-            "States of all agents at one instant; row i of every array is agent ids[i].",
-            {
-                "t": {"type": "number", "description": "server clock [s]"},
-                "ids": _STRINGS,
-                "flight_states": _STRINGS,
-                "position": _NUMBER_ROWS,
-                "velocity": _NUMBER_ROWS,
-                "quaternion": _NUMBER_ROWS,
-                "body_rates": _NUMBER_ROWS,
-            },
-        ),
-    ),
+    # JSON channels: topic -> (schema name, JSON schema).
     AGENTS: (
         "gcs.AgentsMeta",
         _object(
@@ -66,35 +108,6 @@ SCHEMAS: dict[str, tuple[str, dict[str, Any]]] = {
                 "vehicles": _STRINGS,
                 "mass": _NUMBERS,
                 "radius": _NUMBERS,
-            },
-        ),
-    ),
-    REFERENCES: (
-        "gcs.References",
-        _object(
-            "gcs.References",
-            "Position-controller references of all agents.",
-            {
-                "t": {"type": "number"},
-                "ids": _STRINGS,
-                "position": _NUMBER_ROWS,
-                "velocity": _NUMBER_ROWS,
-                "acceleration": _NUMBER_ROWS,
-                "yaw": _NUMBERS,
-            },
-        ),
-    ),
-    SETPOINTS: (
-        "gcs.Setpoints",
-        _object(
-            "gcs.Setpoints",
-            "Controller outputs: collective thrust [N], attitude (wxyz), acceleration setpoint [m/s^2].",
-            {
-                "t": {"type": "number"},
-                "ids": _STRINGS,
-                "thrust": _NUMBERS,
-                "quaternion": _NUMBER_ROWS,
-                "acceleration": _NUMBER_ROWS,
             },
         ),
     ),

@@ -29,8 +29,8 @@ import yaml
 
 from gcs.agents.state_machine import FlightState
 from gcs.config_files import resolve_config
+from gcs.recording import schemas
 from gcs.recording.recorder import SessionRecorder, scene_entities
-from gcs.types import AttitudeTarget, QuadState, TrajectorySample
 from gcs.vehicle import load_vehicle
 from gcs.virtual_world.world_file import WORLD_CONFIG_KIND
 
@@ -50,6 +50,12 @@ WRITE_PERIOD_S = 0.05
 QUEUE_LIMIT_MESSAGES = 20_000
 """Writer backlog [messages] (~ 40 s at 100 Hz states + 50 Hz references and setpoints) before dropping."""
 _LABELS = np.array([state.label for state in FlightState], dtype=object)
+_SAMPLE_FIELDS: dict[str, tuple[str, ...]] = {
+    schemas.STATES: ("flight_states", "position", "velocity", "quaternion", "body_rates"),
+    schemas.REFERENCES: ("position", "velocity", "acceleration", "yaw"),
+    schemas.SETPOINTS: ("thrust", "quaternion", "acceleration"),
+}
+"""The arrays of one sample of each binary channel, in the order the loop thread hands them over."""
 
 
 def session_path(folder: str | Path, now: datetime.datetime | None = None) -> Path:
@@ -147,11 +153,12 @@ class SessionTap:
         self.writer_cpu_s = 0.0
         """CPU time of the writer thread [s] (encoding, compression, writes)."""
         self._pending: deque[tuple[Callable[..., None], tuple[Any, ...]]] = deque()
+        self._samples: dict[str, deque[tuple[Any, ...]]] = {topic: deque() for topic in _SAMPLE_FIELDS}
+        """Per binary channel: (time, arrays in `_SAMPLE_FIELDS` order) of each sample, written as one batch."""
         self._queue_limit = queue_limit
         self._stop = threading.Event()
         self._next_state_s = 0.0
         self._ids: list[str] = []
-        self._labels_of: tuple[bytes, list[str]] = (b"", [])
         self._flight: np.ndarray | None = None
         self._link: np.ndarray | None = None
         self._colliding: np.ndarray | None = None
@@ -161,14 +168,26 @@ class SessionTap:
         self._thread.start()
 
     # -- loop thread -------------------------------------------------------------------------
+    def _backlog(self) -> int:
+        return len(self._pending) + sum(len(queue) for queue in self._samples.values())
+
     def _put(self, method: Callable[..., None], *args: Any) -> None:
         # deque.append is atomic: callers on other threads (commands) need no lock either.
         if self.error:
             return
-        if len(self._pending) >= self._queue_limit:
+        if self._backlog() >= self._queue_limit:
             self.dropped += 1
             return
         self._pending.append((method, args))
+
+    def _put_sample(self, topic: str, *values: Any) -> None:
+        """One sample of a binary channel: its time and fresh arrays in `_SAMPLE_FIELDS[topic]` order."""
+        if self.error:
+            return
+        if self._backlog() >= self._queue_limit:
+            self.dropped += 1
+            return
+        self._samples[topic].append(values)
 
     def start(self, station: Station, config: dict[str, Any]) -> None:
         """Record the config, the world and who the agents are (call once, before the loops run)."""
@@ -195,18 +214,18 @@ class SessionTap:
         started = time.thread_time()
         # On a fixed grid of station time, so a batch that overshoots one instant does not shift the rest.
         self._next_state_s = (math.floor(t / self.state_period_s + 1e-6) + 1) * self.state_period_s - 1e-9
-        self._put(self._write_states, t, station.flight.states.copy(), *_state_copies(station.fleet))
+        self._put_sample(schemas.STATES, t, station.flight.states.copy(), *_state_copies(station.fleet))
         self.loop_cpu_s += time.thread_time() - started
 
     def after_control(self, station: Station, time_s: float) -> None:
         """References, setpoints and the events of this control tick (plain array copies; built in the writer)."""
         started = time.thread_time()
         r = station.reference
-        self._put(self._write_references, time_s, r.position.copy(), r.velocity.copy(), r.acceleration.copy(),
-                  np.array(r.yaw, dtype=float))
+        self._put_sample(schemas.REFERENCES, time_s, r.position.copy(), r.velocity.copy(), r.acceleration.copy(),
+                         np.array(r.yaw, dtype=float))
         a = station.attitude
         if a is not None:
-            self._put(self._write_setpoints, time_s, a.thrust.copy(), a.quaternion.copy(), a.acceleration.copy())
+            self._put_sample(schemas.SETPOINTS, time_s, a.thrust.copy(), a.quaternion.copy(), a.acceleration.copy())
         self._events(station, time_s)
         self.loop_cpu_s += time.thread_time() - started
 
@@ -254,7 +273,7 @@ class SessionTap:
             "error": self.error,
             "messages": self.recorder.message_count,
             "dropped": self.dropped,
-            "backlog": len(self._pending),
+            "backlog": self._backlog(),
             "loop_cpu_s": self.loop_cpu_s,
             "writer_cpu_s": self.writer_cpu_s,
         }
@@ -266,22 +285,14 @@ class SessionTap:
             self._thread.join(timeout_s)
 
     # -- writer thread -----------------------------------------------------------------------
-    def _write_states(self, t: float, flight_states: np.ndarray, *arrays: np.ndarray) -> None:
-        key = flight_states.tobytes()
-        if key != self._labels_of[0]:  # the labels change with a transition, not every tick
-            self._labels_of = (key, _LABELS[flight_states].tolist())
-        position, velocity, quaternion, body_rates = arrays
-        state = QuadState(position, velocity, quaternion, body_rates, np.zeros((len(position), 4)))
-        self.recorder.record_states(t, self._ids, self._labels_of[1], state)
-
-    def _write_references(self, t: float, position: np.ndarray, velocity: np.ndarray, acceleration: np.ndarray,
-                          yaw: np.ndarray) -> None:
-        self.recorder.record_references(t, self._ids, TrajectorySample(position, velocity, acceleration, yaw))
-
-    def _write_setpoints(self, t: float, thrust: np.ndarray, quaternion: np.ndarray, acceleration: np.ndarray) -> None:
-        command = AttitudeTarget(thrust=thrust, quaternion=quaternion, body_rates=np.zeros_like(acceleration),
-                                 acceleration=acceleration)
-        self.recorder.record_setpoints(t, self._ids, command)
+    def _write_samples(self, topic: str, queue: deque[tuple[Any, ...]]) -> None:
+        """Everything pending on one binary channel as one call: a few samples stacked, not one call each."""
+        samples = [queue.popleft() for _ in range(len(queue))]
+        if not samples:
+            return
+        columns = list(zip(*samples, strict=True))
+        fields = {name: np.stack(column) for name, column in zip(_SAMPLE_FIELDS[topic], columns[1:], strict=True)}
+        self.recorder.record_samples(topic, np.array(columns[0], dtype=float), self._ids, fields)
 
     def _write_transition(self, t: float, before: np.ndarray, after: np.ndarray) -> None:
         changed = np.flatnonzero(after != before)
@@ -301,6 +312,8 @@ class SessionTap:
                 while pending:
                     method, args = pending.popleft()
                     method(*args)
+                for topic, queue in self._samples.items():
+                    self._write_samples(topic, queue)
                 if stopping:
                     recorder.close()
                     return
@@ -311,6 +324,8 @@ class SessionTap:
                 self.error = f"{type(error).__name__}: {error}"
                 logger.error("recording %s failed: %s", self.path, self.error)
                 pending.clear()
+                for queue in self._samples.values():
+                    queue.clear()
                 return
             finally:
                 self.writer_cpu_s += time.thread_time() - started

@@ -95,7 +95,7 @@ def test_thirty_seconds_through_the_server_read_back_exactly(tmp_path: Path) -> 
     assert data.payloads(schemas.AGENTS)[-1]["ids"] == ["0", "1", "2", "3"]
     assert data.payloads(schemas.WORLD)[-1]["file"]["name"] == "forest"
     assert data.payloads(schemas.CONFIG)[-1]["planner"] == "direct"
-    assert len(data.payloads(schemas.REFERENCES)) >= SESSION_S * settings.rates.control_hz * 0.95
+    assert len(data.sample_times(schemas.REFERENCES)) >= SESSION_S * settings.rates.control_hz * 0.95
 
 
 def test_kill_9_loses_at_most_one_second(tmp_path: Path) -> None:

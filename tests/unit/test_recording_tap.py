@@ -48,7 +48,7 @@ def test_tap_records_states_on_a_100_hz_grid_events_and_commands(tmp_path: Path)
     assert [c["command"]["command"] for c in data.payloads(schemas.COMMANDS)] == ["arm", "takeoff"]
     transitions = [e for e in data.payloads(schemas.EVENTS) if e["kind"] == "transition"]
     assert transitions and transitions[-1]["data"]["to"] == ["hovering"] * 3
-    assert len(data.payloads(schemas.SETPOINTS)) == 150
+    assert len(data.sample_times(schemas.SETPOINTS)) == 150
     assert tap.health()["ok"] and tap.health()["dropped"] == 0
 
 
@@ -68,7 +68,7 @@ def test_the_writer_flushes_an_open_file_within_the_flush_interval(tmp_path: Pat
             data = read_session(tmp_path / "s.mcap")
             assert not data.complete  # no footer yet: read as a crash would leave it
             assert data.states().t[-1] == pytest.approx(handed_over_s, abs=1e-9)
-            assert len(data.payloads(schemas.SETPOINTS)) == round(handed_over_s * 50)
+            assert len(data.sample_times(schemas.SETPOINTS)) == round(handed_over_s * 50)
         health = tap.health()
         assert health["loop_cpu_s"] > 0 and health["writer_cpu_s"] > 0 and health["backlog"] == 0
     finally:
