@@ -22,3 +22,12 @@ retime_factors: [1.5, 2.2]     # slower re-timings tried before a detour [-]
 yield_window_s: 1.0            # also avoid higher-id agents this far ahead [s] (they cannot dodge at once)
 detour: true                   # replan around the conflicting agent's predicted positions
 retry_interval_s: 1.0          # NO_PATH / stopped agents retry this often [s]
+map: world                     # world: plan on the known world; sensed: each agent on its own log-odds map of what its sensor saw (docs/architecture.md)
+sensing:                       # the sensor of map: sensed (held level, turned by the agent's yaw; map voxels = planning cells)
+  sensor: lidar                # lidar | depth_camera
+  horizontal_rays: 90          # azimuths (lidar) or image columns (camera) [-]
+  vertical_rays: 12            # elevations (lidar) or image rows (camera) [-]
+  horizontal_fov_deg: 360.0    # [deg] (a depth camera needs < 180)
+  vertical_fov_deg: 60.0       # [deg]
+  max_range_m: 5.0             # [m]
+  range_noise_std_m: 0.0       # Gaussian noise of hit ranges [m], seeded

@@ -227,3 +227,28 @@ def test_culling_obstacles_out_of_reach_gives_the_same_scan(rng):
     full, culled = cast(world, sensor, position), cast(nearby, sensor, position)
     np.testing.assert_array_equal(culled.ranges_m, full.ranges_m)
     assert np.any(full.hit)
+
+
+def test_the_server_planner_process_runs_the_sensed_map():
+    """The server's child-process runner builds and updates `pipeline` with `map: sensed` like any planner."""
+    import functools
+    import time
+
+    from gcs.runtime.assembly import make_planner_by_name
+    from gcs.runtime.planner_runner import ProcessPlannerRunner
+
+    maker = functools.partial(make_planner_by_name, "pipeline", "forest", SENSED, 2, 0)
+    runner = ProcessPlannerRunner(maker, control_dt_s=0.04, horizon_s=1.0, update_budget_s=None)
+    try:
+        inputs = _inputs(0.0, [[-9.0, -6.0, 1.5], [-9.0, 6.0, 1.5]], [[9.0, 6.0, 1.5], [9.0, -6.0, 1.5]])
+        runner.submit(inputs)
+        deadline = time.monotonic() + 60.0
+        result = None
+        while result is None and time.monotonic() < deadline:
+            result = runner.poll()
+            time.sleep(0.01)
+        assert result is not None and not isinstance(result, BaseException), result
+        assert list(result.status) == [PlanStatus.TRACKING, PlanStatus.TRACKING]
+        assert np.all(np.linalg.norm(runner.sample(0.5).position - inputs.position, axis=1) > 0.0)
+    finally:
+        runner.close()
