@@ -30,6 +30,23 @@ class MotorMode(enum.IntEnum):
     """Armed on the ground: rotors at idle speed."""
     FLY = 2
     """Follow the attitude target (and/or the position reference for autopilots that take one)."""
+    AUTOPILOT = 3
+    """Airborne and flown by the vehicle's own autopilot (it took over: a failsafe hold or landing).
+    Setpoints are still streamed, but the vehicle is not asked to follow them; the next operator
+    command that flies the agent (FLY again) takes it back."""
+
+
+class Autopilot(enum.IntEnum):
+    """What an agent's own autopilot does with the station's setpoints (`Telemetry.autopilot`)."""
+
+    FOLLOWING = 0
+    """Flies them (PX4 in OFFBOARD; every simulated agent), or sits on the ground disarmed."""
+    SWITCHING = 1
+    """Asked to fly them, not switched yet (PX4 before OFFBOARD is accepted, or armed on the ground)."""
+    HOLDING = 2
+    """Flies on its own and holds (PX4's failsafe AUTO.LOITER, or a mode the operator cannot see)."""
+    LANDING = 3
+    """Lands on its own (PX4 AUTO.LAND)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -42,6 +59,7 @@ class Telemetry:
         link_ok: (N,) bool, the backend hears from the agent.
         motors_off: (N,) bool, the motors are commanded off.
         motors_off_at_s: (N,) monotonic time [s] of the last motors-off command; NaN if none.
+        autopilot: (N,) int8 `Autopilot` values; None = every agent FOLLOWING (simulated agents).
     """
 
     state: QuadState
@@ -49,6 +67,13 @@ class Telemetry:
     link_ok: np.ndarray
     motors_off: np.ndarray
     motors_off_at_s: np.ndarray
+    autopilot: np.ndarray | None = None
+
+    def autopilot_modes(self) -> np.ndarray:
+        """(N,) int8 `Autopilot` values (all FOLLOWING when the backend reports none)."""
+        if self.autopilot is None:
+            return np.full(self.on_ground.shape[0], Autopilot.FOLLOWING, dtype=np.int8)
+        return self.autopilot
 
 
 class AgentBackend(ABC):
@@ -142,6 +167,9 @@ class Fleet:
             link_ok=np.concatenate([p.link_ok for p in parts]),
             motors_off=np.concatenate([p.motors_off for p in parts]),
             motors_off_at_s=np.concatenate([p.motors_off_at_s for p in parts]),
+            autopilot=None
+            if all(p.autopilot is None for p in parts)
+            else np.concatenate([p.autopilot_modes() for p in parts]),
         )
 
     def send_setpoints(self, attitude: AttitudeTarget, reference: TrajectorySample, mode: np.ndarray) -> None:

@@ -5,6 +5,13 @@ position of the take-off or landing, hold point, goal). Each control tick it tur
 telemetry (and the planner's references for agents on a mission) into one reference per
 agent and a motor mode, and detects the events that end a phase (take-off complete, goal
 reached, touchdown). No clock and no I/O: times are passed in (STYLE 1, 11).
+
+A vehicle whose own autopilot takes over (`Telemetry.autopilot`: PX4's offboard-loss failsafe
+holds, then lands) is followed, not fought: its agent goes to hovering (where it is, without
+its goal) or landing, and flies with MotorMode.AUTOPILOT (setpoints streamed, control not
+requested) until the operator flies it again (take-off, land, goal, manoeuvre). A take-off
+climbs only once the vehicle follows the station's setpoints, and a vehicle that disarms
+itself on the ground (after its landing, or armed too long without a take-off) is disarmed.
 """
 
 from __future__ import annotations
@@ -13,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gcs.agents.backend import MotorMode, Telemetry
+from gcs.agents.backend import Autopilot, MotorMode, Telemetry
 from gcs.agents.state_machine import (
     AIRBORNE_STATES,
     MOTORS_IDLE_STATES,
@@ -84,6 +91,10 @@ class FlightManager:
         self._hold_m = np.zeros((count, 3))
         self._hold_yaw = np.zeros(count)
         self._low_since_s = np.full(count, np.nan)
+        self.autopilot_in_charge = np.zeros(count, dtype=bool)
+        """Agents whose vehicle flies on its own (a failsafe) until the operator flies them again."""
+        self._autopilot_seen = np.full(count, Autopilot.FOLLOWING, dtype=np.int8)
+        self._motors_on_seen = np.zeros(count, dtype=bool)
 
     @property
     def count(self) -> int:
@@ -137,8 +148,20 @@ class FlightManager:
         if command in (Command.TAKEOFF_COMPLETE, Command.GOAL_REACHED, Command.LINK_RESTORED):
             self._hold_m[started] = position[started]
             self._hold_yaw[started] = yaw[started]
-        if command in (Command.LAND, Command.ESTOP, Command.DISARM, Command.TOUCHDOWN):
+        if command in _VEHICLE_EVENTS or command in (Command.LAND, Command.ESTOP, Command.DISARM, Command.TOUCHDOWN):
             self.goal[accepted] = np.nan
+        if command in _TAKES_CONTROL_BACK:
+            self.autopilot_in_charge[accepted] = False
+        if command == Command.ARM:
+            self._motors_on_seen[accepted] = False
+        if command in (Command.VEHICLE_HOLD, Command.VEHICLE_LAND):
+            self.autopilot_in_charge[accepted] = True
+            self._hold_m[accepted] = position[accepted]
+            self._hold_yaw[accepted] = yaw[accepted]
+        if command == Command.VEHICLE_LAND:  # our landing reference goes down from where the vehicle is
+            self._phase_start_s[accepted] = time_s
+            self._phase_start_m[accepted] = position[accepted]
+            self._low_since_s[accepted] = np.nan
         if command == Command.LINK_RESTORED:
             # The mission ended with the link: it hovers where it is and the goal goes, so that
             # "hovering" never reads as "arrived" (the operator sends the goal again).
@@ -215,6 +238,7 @@ class FlightManager:
         modes = np.full(self.count, MotorMode.OFF, dtype=np.int8)
         modes[self.in_states(*AIRBORNE_STATES, FlightState.LINK_LOST)] = MotorMode.FLY
         modes[self.in_states(*MOTORS_IDLE_STATES)] = MotorMode.IDLE
+        modes[(modes == MotorMode.FLY) & self.autopilot_in_charge] = MotorMode.AUTOPILOT
         return modes
 
     def detect_events(self, time_s: float, telemetry: Telemetry, reached: np.ndarray | None = None) -> list[Command]:
@@ -226,7 +250,7 @@ class FlightManager:
             reached: (N,) bool from the planner (PlanStatus.REACHED), or None to judge by distance.
         """
         s = self.settings
-        fired: list[Command] = []
+        fired = self._follow_vehicles(time_s, telemetry)
         position = telemetry.state.position
         speed = np.linalg.norm(telemetry.state.velocity, axis=1)
         settled = speed < s.settle_speed_m_s
@@ -268,3 +292,41 @@ class FlightManager:
             self.command(Command.LINK_RESTORED, back, telemetry, time_s)
             fired.append(Command.LINK_RESTORED)
         return fired
+
+    def _follow_vehicles(self, time_s: float, telemetry: Telemetry) -> list[Command]:
+        """The events of vehicles whose autopilot acts on its own (see the module doc)."""
+        fired: list[Command] = []
+        report = telemetry.autopilot_modes()
+        watched = ~self.in_states(FlightState.LINK_LOST)  # a report that changed during a link loss still counts
+        changed = watched & (report != self._autopilot_seen)
+        self._autopilot_seen = np.where(watched, report, self._autopilot_seen).astype(np.int8)
+        self.autopilot_in_charge &= report != Autopilot.FOLLOWING  # back in OFFBOARD: flown by the station again
+        flown = self.in_states(*_FLOWN_STATES)
+        on_ground = telemetry.on_ground
+        land = changed & flown & ((report == Autopilot.LANDING) | ((report == Autopilot.HOLDING) & on_ground))
+        hold = changed & flown & (report == Autopilot.HOLDING) & ~on_ground
+        for command, mask in ((Command.VEHICLE_HOLD, hold), (Command.VEHICLE_LAND, land)):
+            if mask.any():
+                self.command(command, mask, telemetry, time_s)
+                fired.append(command)
+        waiting = self.in_states(FlightState.TAKING_OFF) & (report != Autopilot.FOLLOWING)
+        if waiting.any():  # the climb starts when the vehicle follows (PX4: once OFFBOARD is accepted)
+            self._phase_start_s[waiting] = time_s
+            self._phase_start_m[waiting] = telemetry.state.position[waiting]
+        self._motors_on_seen |= ~telemetry.motors_off
+        disarmed = (
+            self.in_states(*MOTORS_IDLE_STATES) & telemetry.motors_off & self._motors_on_seen & telemetry.link_ok
+        )
+        if disarmed.any():
+            self.command(Command.VEHICLE_DISARMED, disarmed, telemetry, time_s)
+            fired.append(Command.VEHICLE_DISARMED)
+        return fired
+
+
+_FLOWN_STATES = (FlightState.TAKING_OFF, FlightState.HOVERING, FlightState.MISSION, FlightState.LANDING)
+_VEHICLE_EVENTS = (Command.VEHICLE_HOLD, Command.VEHICLE_LAND, Command.VEHICLE_DISARMED)
+_TAKES_CONTROL_BACK = (
+    Command.TAKEOFF, Command.LAND, Command.GOAL, Command.MANOEUVRE, Command.ESTOP, Command.DISARM, Command.ARM,
+)  # fmt: skip
+"""Operator commands after which the station flies the agent again (a link loss does not: its vehicle
+keeps what it was doing)."""

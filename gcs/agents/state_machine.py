@@ -10,6 +10,9 @@ station detects in lower case):
     landed --TAKEOFF--> taking_off;  armed | landed --DISARM--> disarmed
     any --ESTOP--> estop (motors off);  estop --DISARM (on the ground)--> disarmed
     any but estop --link_lost--> link_lost --link_restored--> hovering | disarmed
+    taking_off | hovering | mission | landing --vehicle_hold--> hovering (its autopilot holds on its own)
+    taking_off | hovering | mission | landing --vehicle_land--> landing (its autopilot lands on its own)
+    armed | landed --vehicle_disarmed--> disarmed (the vehicle disarmed itself)
 
 A GOAL sent while taking off is kept and flown once the agent hovers. Everything here
 is pure: `apply_command` returns new arrays and a reason for every refused agent, the
@@ -58,6 +61,9 @@ class Command(enum.IntEnum):
     LINK_LOST = 9
     LINK_RESTORED = 10
     MANOEUVRE = 11
+    VEHICLE_HOLD = 12
+    VEHICLE_LAND = 13
+    VEHICLE_DISARMED = 14
 
     @property
     def label(self) -> str:
@@ -96,7 +102,13 @@ _TRANSITIONS: dict[tuple[Command, FlightState], FlightState] = {
     (_C.GOAL_REACHED, _S.MISSION): _S.HOVERING,
     (_C.TOUCHDOWN, _S.LANDING): _S.LANDED,
     (_C.LINK_RESTORED, _S.LINK_LOST): _S.HOVERING,  # or DISARMED when on the ground
+    (_C.VEHICLE_DISARMED, _S.ARMED): _S.DISARMED,
+    (_C.VEHICLE_DISARMED, _S.LANDED): _S.DISARMED,
 }
+for _state in (_S.TAKING_OFF, _S.HOVERING, _S.MISSION, _S.LANDING):
+    # A vehicle's own failsafe (PX4 offboard loss: AUTO.LOITER, then AUTO.LAND) is followed, not fought.
+    _TRANSITIONS[(_C.VEHICLE_HOLD, _state)] = _S.HOVERING
+    _TRANSITIONS[(_C.VEHICLE_LAND, _state)] = _S.LANDING
 for _state in FlightState:
     _TRANSITIONS[(_C.ESTOP, _state)] = _S.ESTOP
     if _state not in (_S.ESTOP, _S.LINK_LOST):

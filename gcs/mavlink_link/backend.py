@@ -8,7 +8,11 @@ the reference acceleration minus the rotor drag the reference motion meets (Gest
 as RPT compensates it for virtual agents): PX4's position controller has no drag model, so
 without it the velocity integrator has to learn the drag during the flight (the vehicle lags
 its broadcast trajectory) and unlearn it at the end (it overshoots the goal). OFFBOARD is
-requested (after the link's warm-up stream) the first time an armed agent is asked to fly.
+requested (after the link's warm-up stream, with the link's bounded retries) when an armed agent
+is asked to fly. A vehicle that leaves OFFBOARD on its own (a failsafe) is not asked back: its
+agent reports what the autopilot does (`Telemetry.autopilot`: holding, landing), the station
+follows it (MotorMode.AUTOPILOT) and the next operator command that flies the agent asks for
+OFFBOARD again; so does a sequence whose requests all failed (the reason is in `status_reasons`).
 Vehicle-side events (failsafe, status text, link loss) are kept in `events` for the station
 and the UI.
 """
@@ -24,12 +28,12 @@ from typing import Literal
 
 import numpy as np
 
-from gcs.agents.backend import AgentBackend, MotorMode, Telemetry
+from gcs.agents.backend import AgentBackend, Autopilot, MotorMode, Telemetry
 from gcs.control.rpt import rotor_drag_acceleration
 from gcs.geometry import attitude_from_acceleration
 from gcs.mavlink_link.commands import CommandResult
 from gcs.mavlink_link.link import LinkEvent, MavlinkLink
-from gcs.mavlink_link.protocol import MAV, OFFBOARD
+from gcs.mavlink_link.protocol import AUTO_LAND, MAV, OFFBOARD
 from gcs.mavlink_link.setpoints import ThrustScale
 from gcs.types import AttitudeTarget, QuadState, TrajectorySample
 
@@ -78,6 +82,10 @@ class MavlinkBackend(AgentBackend):
         self.drag_1_s = None if drag_1_s is None else np.broadcast_to(np.asarray(drag_1_s, dtype=float), (n, 2))
         self._motors_off_at = np.full(n, np.nan)
         self._offboard_requested = np.zeros(n, dtype=bool)
+        self._vehicle_took_over = np.zeros(n, dtype=bool)
+        """The vehicle left OFFBOARD on its own, or refused it: not asked again until the agent is flown anew."""
+        self._previous_mode = np.full(n, MotorMode.OFF, dtype=np.int8)
+        self._offboard_text = [""] * n
         self._last_position = np.zeros((n, 3))
         if initial_positions_m is not None:
             self._last_position[:] = np.asarray(initial_positions_m, dtype=float).reshape(n, 3)
@@ -96,9 +104,19 @@ class MavlinkBackend(AgentBackend):
         if index is None:
             return
         self.events.append(event)
-        if event.kind in ("offboard_lost", "disarmed", "link_lost"):
-            with self._lock:
+        with self._lock:
+            if event.kind in ("offboard_lost", "disarmed", "link_lost"):
                 self._offboard_requested[index] = False
+            if event.kind in ("offboard_lost", "offboard_failed"):
+                self._vehicle_took_over[index] = True
+            if event.kind == "offboard_retry":
+                self._offboard_text[index] = event.detail
+            elif event.kind == "offboard_failed":
+                self._offboard_text[index] = (
+                    f"{event.detail}: gave up; take off, land or send a goal to try again"
+                )
+            elif event.kind == "offboard_accepted":
+                self._offboard_text[index] = ""
 
     def _track(self, future: Future[CommandResult]) -> None:
         future.add_done_callback(lambda f: self.command_results.append(f.result()))
@@ -112,6 +130,10 @@ class MavlinkBackend(AgentBackend):
         on_ground = np.ones(n, dtype=bool)
         link_ok = np.zeros(n, dtype=bool)
         armed = np.zeros(n, dtype=bool)
+        autopilot = np.full(n, Autopilot.FOLLOWING, dtype=np.int8)
+        with self._lock:
+            took_over = self._vehicle_took_over.copy()
+            requested = self._offboard_requested.copy()
         for i, system_id in enumerate(self.system_ids):
             snap = snapshots.get(system_id)
             if snap is None:
@@ -122,9 +144,12 @@ class MavlinkBackend(AgentBackend):
             on_ground[i] = snap.landed_state in (MAV.MAV_LANDED_STATE_ON_GROUND, MAV.MAV_LANDED_STATE_UNDEFINED)
             link_ok[i] = snap.link_ok
             armed[i] = snap.armed
+            autopilot[i] = _autopilot(
+                snap.armed, snap.mode == OFFBOARD, snap.mode == AUTO_LAND, bool(requested[i]), bool(took_over[i])
+            )
         self._last_position = position
         state = QuadState(position, velocity, quaternion, rates, np.zeros((n, 4)))
-        return Telemetry(state, on_ground, link_ok, ~armed, self._motors_off_at.copy())
+        return Telemetry(state, on_ground, link_ok, ~armed, self._motors_off_at.copy(), autopilot)
 
     def feedforward_acceleration(self, reference: TrajectorySample) -> np.ndarray:
         """Acceleration feed-forward of position targets [m/s^2; ENU] (N, 3): a_r - a_drag(V_r)."""
@@ -137,6 +162,15 @@ class MavlinkBackend(AgentBackend):
     def send_setpoints(self, attitude: AttitudeTarget, reference: TrajectorySample, mode: np.ndarray) -> None:
         snapshots = self.link.snapshots()
         acceleration = self.feedforward_acceleration(reference) if self.setpoints == "position" else None
+        mode = np.asarray(mode)
+        fresh = (mode == MotorMode.FLY) & (self._previous_mode != MotorMode.FLY)
+        self._previous_mode = mode.astype(np.int8).copy()
+        if fresh.any():  # flown anew (take-off, or an operator command after the vehicle took over)
+            with self._lock:
+                self._vehicle_took_over[fresh] = False
+                self._offboard_requested[fresh] = False
+                for index in np.flatnonzero(fresh):
+                    self._offboard_text[index] = ""
         for i, system_id in enumerate(self.system_ids):
             snap = snapshots.get(system_id)
             if snap is None or not snap.link_ok:
@@ -154,10 +188,15 @@ class MavlinkBackend(AgentBackend):
                 self.link.set_position_target(system_id, reference.position[i], reference.velocity[i], feedforward, yaw)
             if mode[i] == MotorMode.FLY and snap.armed and snap.mode != OFFBOARD:
                 with self._lock:
-                    request = not self._offboard_requested[i]
-                    self._offboard_requested[i] = True
+                    request = not self._offboard_requested[i] and not self._vehicle_took_over[i]
+                    self._offboard_requested[i] |= request
                 if request:
                     self._track(self.link.start_offboard(system_id))
+
+    def status_reasons(self) -> list[str]:
+        """Per agent, why its vehicle is not (yet) in OFFBOARD: refused requests, retries, giving up."""
+        with self._lock:
+            return list(self._offboard_text)
 
     def arm(self, mask: np.ndarray) -> None:
         for i in np.flatnonzero(mask):
@@ -175,3 +214,18 @@ class MavlinkBackend(AgentBackend):
     def close(self) -> None:
         if self._own_link:
             self.link.close()
+
+
+def _autopilot(armed: bool, offboard: bool, auto_land: bool, requested: bool, took_over: bool) -> Autopilot:
+    """What one PX4 vehicle's autopilot does with our setpoints (see `Autopilot`).
+
+    While we ask for OFFBOARD (after an operator command) the vehicle counts as switching, whatever
+    mode it is still in: its failsafe moving on from hold to land is not a new take-over.
+    """
+    if not armed or offboard:
+        return Autopilot.FOLLOWING
+    if requested and not took_over:
+        return Autopilot.SWITCHING
+    if auto_land:
+        return Autopilot.LANDING
+    return Autopilot.HOLDING if took_over else Autopilot.SWITCHING

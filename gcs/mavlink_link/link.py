@@ -22,7 +22,13 @@ from typing import Literal
 import numpy as np
 from pydantic import Field
 
-from gcs.mavlink_link.commands import DEFAULT_RETRIES, DEFAULT_RETRY_INTERVAL_S, CommandResult, CommandTracker
+from gcs.mavlink_link.commands import (
+    DEFAULT_RETRIES,
+    DEFAULT_RETRY_INTERVAL_S,
+    RESULT_SUPERSEDED,
+    CommandResult,
+    CommandTracker,
+)
 from gcs.mavlink_link.connection import Connection
 from gcs.mavlink_link.protocol import (
     AUTOPILOT_COMPONENT_ID,
@@ -55,6 +61,10 @@ class LinkConfig(StrictModel):
     """Offboard setpoint stream rate [Hz]; PX4 needs > 2 Hz, we keep >= 20 Hz."""
     offboard_warmup_s: float = Field(default=0.5, ge=0.0)
     """Setpoints streamed before OFFBOARD is requested [s]."""
+    offboard_attempts: int = Field(default=5, ge=1)
+    """OFFBOARD requests (each with the command retries below) before the sequence gives up."""
+    offboard_retry_interval_s: float = Field(default=1.0, ge=0.0)
+    """Pause after a refused or unanswered OFFBOARD request before the next one [s]."""
     command_retry_interval_s: float = Field(default=DEFAULT_RETRY_INTERVAL_S, gt=0.0)
     command_retries: int = Field(default=DEFAULT_RETRIES, ge=0)
     estop_level: Literal["kill", "terminate"] = "kill"
@@ -71,7 +81,9 @@ class LinkEvent:
     """Something the operator or the agent layer should know.
 
     kind: vehicle_discovered, link_lost, link_recovered, mode_changed, armed, disarmed,
-    offboard_lost (the vehicle left OFFBOARD on its own: a failsafe), statustext.
+    offboard_lost (the vehicle left OFFBOARD on its own: a failsafe), statustext,
+    offboard_retry (an OFFBOARD request failed, another follows), offboard_failed (the last one
+    failed), offboard_accepted.
     """
 
     kind: str
@@ -87,6 +99,8 @@ class _Vehicle:
     setpoint: MAV.MAVLink_message | None = None
     streaming: bool = False
     offboard_wanted: bool = False
+    offboard_sequence: int = 0
+    """Incremented by every new offboard sequence and every cancellation (stale attempts see it)."""
     sent_setpoints: int = 0
 
 
@@ -284,6 +298,7 @@ class MavlinkLink:
         with self._lock:
             if system_id in self._vehicles:
                 self._vehicles[system_id].offboard_wanted = False
+                self._vehicles[system_id].offboard_sequence += 1
         return self.terminate(system_id) if self.config.estop_level == "terminate" else self.force_disarm(system_id)
 
     def set_mode(self, system_id: int, mode: Px4Mode) -> Future[CommandResult]:
@@ -292,12 +307,20 @@ class MavlinkLink:
             vehicle = self._vehicles.get(system_id)
             if vehicle is not None and mode != OFFBOARD:
                 vehicle.offboard_wanted = False
+                vehicle.offboard_sequence += 1
         params = (float(MAV.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED), float(mode.main), float(mode.sub))
         return self.command(system_id, MAV.MAV_CMD_DO_SET_MODE, params)
 
     def start_offboard(self, system_id: int) -> Future[CommandResult]:
         """The offboard sequence: stream setpoints (a hold at the current position if none was set),
-        wait `offboard_warmup_s`, then switch to OFFBOARD; keep streaming afterwards."""
+        wait `offboard_warmup_s`, then switch to OFFBOARD; keep streaming afterwards.
+
+        A refused or unanswered switch (each request has the command retries) is requested again
+        after `offboard_retry_interval_s`, up to `offboard_attempts` requests, with an
+        `offboard_retry` event each time and `offboard_failed` after the last. The future
+        resolves with the last request's result (SUPERSEDED when a later sequence, another
+        mode, an e-stop or the end of the stream cancelled it).
+        """
         result: Future[CommandResult] = Future()
         with self._lock:
             vehicle = self._vehicles.get(system_id)
@@ -311,23 +334,53 @@ class MavlinkLink:
                 nan3 = np.full(3, np.nan)
                 vehicle.setpoint = position_target(0, system_id, telemetry.position_m, np.zeros(3), nan3, yaw)
             vehicle.streaming = True
+            vehicle.offboard_sequence += 1
+            sequence = vehicle.offboard_sequence
+        attempts = self.config.offboard_attempts
+        started_s = self._clock()
 
-        def switch() -> None:
+        def cancelled() -> bool:
+            with self._lock:
+                return vehicle.offboard_sequence != sequence
+
+        def attempt(number: int) -> None:
+            if cancelled():
+                elapsed = self._clock() - started_s
+                command = MAV.MAV_CMD_DO_SET_MODE
+                result.set_result(CommandResult(system_id, command, RESULT_SUPERSEDED, number - 1, elapsed))
+                return
             with self._lock:
                 vehicle.offboard_wanted = True
-            inner = self.set_mode(system_id, OFFBOARD)
+            params = (float(MAV.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED), float(OFFBOARD.main), float(OFFBOARD.sub))
+            inner = self.command(system_id, MAV.MAV_CMD_DO_SET_MODE, params)
 
             def done(f: Future[CommandResult]) -> None:
                 outcome = f.result()
-                if not outcome.accepted:
-                    with self._lock:
+                if outcome.accepted:
+                    self._emit("offboard_accepted", system_id, f"request {number}/{attempts}")
+                    result.set_result(outcome)
+                    return
+                with self._lock:
+                    current = vehicle.offboard_sequence == sequence
+                    if current:
                         vehicle.offboard_wanted = False
-                result.set_result(outcome)
+                if not current or outcome.result == RESULT_SUPERSEDED:
+                    result.set_result(outcome)
+                    return
+                text = f"OFFBOARD {outcome.result_name} (request {number}/{attempts})"
+                if number >= attempts or outcome.result == MAV.MAV_RESULT_UNSUPPORTED:
+                    self._emit("offboard_failed", system_id, text)
+                    result.set_result(outcome)
+                    return
+                wait = self.config.offboard_retry_interval_s
+                self._emit("offboard_retry", system_id, f"{text}; again in {wait:.1f} s")
+                with self._lock:
+                    self._deferred.append((self._clock() + wait, lambda: attempt(number + 1)))
 
             inner.add_done_callback(done)
 
         with self._lock:
-            self._deferred.append((self._clock() + self.config.offboard_warmup_s, switch))
+            self._deferred.append((self._clock() + self.config.offboard_warmup_s, lambda: attempt(1)))
         return result
 
     # ----- setpoints -----
@@ -363,6 +416,7 @@ class MavlinkLink:
             vehicle = self._vehicles.get(system_id)
             if vehicle is not None:
                 vehicle.streaming = False  # still in OFFBOARD: the vehicle's failsafe will follow (offboard_lost)
+                vehicle.offboard_sequence += 1  # and no OFFBOARD request without a stream
 
     def sent_setpoint_count(self, system_id: int) -> int:
         with self._lock:

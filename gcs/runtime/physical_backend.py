@@ -9,7 +9,8 @@ hold where it was (its position setpoint is frozen until poses return); the plan
 sees it as a static obstacle (`holding`) and its status says why (`status_reasons`).
 A vehicle-side failsafe (the vehicle leaves OFFBOARD on its own, e.g. PX4's offboard-loss
 failsafe to AUTO.LOITER, then AUTO.LAND) shows in the status too, with the vehicle's mode
-and its STATUSTEXT, until the vehicle is back in OFFBOARD or armed again.
+and its STATUSTEXT, until the vehicle is back in OFFBOARD or armed again; so do refused OFFBOARD
+requests (retried a bounded number of times by the link).
 """
 
 from __future__ import annotations
@@ -158,7 +159,7 @@ class PhysicalBackend(AgentBackend):
                 position[index] = pose.position_m
                 quaternion[index] = pose.quaternion
         state = QuadState(position, base.state.velocity, quaternion, base.state.body_rates, base.state.rotor_speeds)
-        return Telemetry(state, base.on_ground, base.link_ok, base.motors_off, base.motors_off_at_s)
+        return Telemetry(state, base.on_ground, base.link_ok, base.motors_off, base.motors_off_at_s, base.autopilot)
 
     def send_setpoints(self, attitude: AttitudeTarget, reference: TrajectorySample, mode: np.ndarray) -> None:
         held = self.held & (mode == MotorMode.FLY)
@@ -197,6 +198,7 @@ class PhysicalBackend(AgentBackend):
         snapshots = self.mavlink.link.snapshots()
         now = self._clock()
         failsafes = self.failsafe_texts()
+        offboard = self.mavlink.status_reasons()
         reasons = []
         for index, system_id in enumerate(self.system_ids):
             snap = snapshots.get(system_id)
@@ -209,6 +211,8 @@ class PhysicalBackend(AgentBackend):
                 mode = snap.mode_name if snap is not None else "?"
                 armed = "" if snap is None or snap.armed else ", disarmed"
                 parts.append(f"vehicle failsafe: {mode}{armed} ({failsafes[index]})")
+            if offboard[index]:
+                parts.append(offboard[index])
             if self._dropout_text[index]:
                 parts.append(self._dropout_text[index])
             elif index not in self.monitor.latest:

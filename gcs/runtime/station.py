@@ -25,7 +25,7 @@ from typing import Concatenate, ParamSpec, Protocol, TypeVar
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
-from gcs.agents.backend import Fleet, MotorMode, Telemetry
+from gcs.agents.backend import Autopilot, Fleet, MotorMode, Telemetry
 from gcs.agents.flight import FlightManager, FlightSettings
 from gcs.agents.registry import AgentRegistry, UnknownAgentError
 from gcs.agents.state_machine import Command, FlightState
@@ -179,7 +179,8 @@ class Station:
         if finished.any():  # ended, or its partner in a pair left the mission: hover where it is
             self.flight.command(Command.GOAL_REACHED, finished, telemetry, time_s)
         modes = self.flight.motor_modes()
-        flying = modes == MotorMode.FLY
+        # Integrators run only where the vehicle flies this controller's output (not a PX4 before OFFBOARD).
+        flying = (modes == MotorMode.FLY) & (telemetry.autopilot_modes() == Autopilot.FOLLOWING)
         if not flying.all():
             self.controller.reset(~flying)
         attitude = self.controller.compute(telemetry.state, reference, self.control_dt)

@@ -179,3 +179,81 @@ def test_signed_link_flies_and_rejects_unsigned_frames():
         assert link.connections[0].stats.bad_frames >= 1
     finally:
         link.close()
+
+
+def _offboard_rig(**link: object) -> tuple[MavlinkLink, VehicleEmulator, list[LinkEvent]]:
+    config = LinkConfig(connections=["udpin:127.0.0.1:0"], offboard_warmup_s=0.2, command_retry_interval_s=0.1,
+                        command_retries=2, **link)  # type: ignore[arg-type]  # fmt: skip
+    mavlink = MavlinkLink(config)
+    events: list[LinkEvent] = []
+    mavlink.subscribe(events.append)
+    mavlink.start()
+    emulator = VehicleEmulator(EmulatorConfig(count=1, base_port=mavlink.connections[0].local_port)).start()
+    assert mavlink.wait_for_vehicles([1], 5.0)
+    home = mavlink.snapshot(1).position_m
+    mavlink.set_position_target(1, home, np.zeros(3), np.zeros(3), 0.0)
+    assert mavlink.arm(1).result(2.0).accepted
+    return mavlink, emulator, events
+
+
+def test_unanswered_offboard_request_is_retried_until_accepted() -> None:
+    mavlink, emulator, events = _offboard_rig(offboard_attempts=4, offboard_retry_interval_s=0.2)
+    try:
+        emulator.set_uplink_down(0, True)  # the first request (and its command retries) gets no answer
+        future = mavlink.start_offboard(1)
+        deadline = time.monotonic() + 3.0
+        while not any(e.kind == "offboard_retry" for e in events) and time.monotonic() < deadline:
+            time.sleep(0.02)
+        retries = [e.detail for e in events if e.kind == "offboard_retry"]
+        assert retries and "TIMEOUT (request 1/4)" in retries[0], retries
+        emulator.set_uplink_down(0, False)
+        result = future.result(5.0)
+        assert result.accepted, result
+        assert mavlink.snapshot(1).mode == OFFBOARD or _wait_mode(mavlink, OFFBOARD)
+        assert any(e.kind == "offboard_accepted" for e in events)
+        assert not any(e.kind == "offboard_failed" for e in events)
+    finally:
+        emulator.close()
+        mavlink.close()
+
+
+def test_offboard_requests_are_bounded_and_the_last_failure_is_reported() -> None:
+    mavlink, emulator, events = _offboard_rig(offboard_attempts=2, offboard_retry_interval_s=0.1)
+    try:
+        emulator.set_uplink_down(0, True)
+        result = mavlink.start_offboard(1).result(5.0)
+        assert not result.accepted and result.result_name == "TIMEOUT", result
+        kinds = [e.kind for e in events if e.kind.startswith("offboard")]
+        assert kinds == ["offboard_retry", "offboard_failed"], kinds
+        failed = next(e for e in events if e.kind == "offboard_failed")
+        assert "request 2/2" in failed.detail, failed
+    finally:
+        emulator.close()
+        mavlink.close()
+
+
+def test_an_estop_cancels_pending_offboard_requests() -> None:
+    mavlink, emulator, events = _offboard_rig(offboard_attempts=5, offboard_retry_interval_s=0.3)
+    try:
+        emulator.set_uplink_down(0, True)
+        future = mavlink.start_offboard(1)
+        deadline = time.monotonic() + 3.0
+        while not any(e.kind == "offboard_retry" for e in events) and time.monotonic() < deadline:
+            time.sleep(0.02)
+        emulator.set_uplink_down(0, False)
+        mavlink.estop(1)
+        result = future.result(3.0)
+        assert result.result_name == "SUPERSEDED", result
+        assert mavlink.snapshot(1).mode != OFFBOARD
+    finally:
+        emulator.close()
+        mavlink.close()
+
+
+def _wait_mode(mavlink: MavlinkLink, mode: object, timeout_s: float = 2.0) -> bool:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if mavlink.snapshot(1).mode == mode:
+            return True
+        time.sleep(0.02)
+    return False

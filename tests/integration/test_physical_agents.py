@@ -214,16 +214,25 @@ def test_offboard_stream_stopping_engages_the_vehicle_failsafe_and_the_gcs_shows
             time.sleep(0.05)
         assert "vehicle failsafe" in ui.panel.table.content, ui.panel.table.content
         assert notified(), list(ui.notices)
-        # The emulator's failsafe goes on from hold to land (COM_OBL_HOLD_T = 2 s); the status follows.
+        # The GCS follows the vehicle instead of fighting it: hovering where it holds, no goal, no OFFBOARD request.
+        state = wait_for(http, lambda s: s[agent]["state"] in ("hovering", "landing"), 1, "the GCS follows")
+        assert state[agent]["goal_m"] is None, state[agent]
+        # The emulator's failsafe goes on from hold to land (COM_OBL_HOLD_T = 2 s); the status and the state follow.
         state = wait_for(http, lambda s: "AUTO.LAND" in (s[agent]["status_reason"] or ""), 5, "failsafe landing")
         assert "landing" in state[agent]["status_reason"].lower()
+        wait_for(http, lambda s: s[agent]["state"] == "landing", 2, "the GCS state follows the vehicle's landing")
     finally:
         physical.rig.set_uplink_down(agent, False)
-    # The operator lands it (the vehicle is already landing on its own) and disarms it.
+    # The uplink is back, but the GCS does not take the vehicle back by itself: it lands and disarms on its own.
+    wait_for(http, lambda s: s[agent]["state"] in ("landed", "disarmed"), 20, "landed")
+    assert health(http)["modes"][agent] != "OFFBOARD", health(http)["modes"]
+    wait_for(http, lambda s: s[agent]["state"] == "disarmed" and s[agent]["motors_off"], 5, "disarmed by the vehicle")
+    # The operator takes control back: arm and take off request OFFBOARD again.
+    take_off_alone(http, agent)
+    assert health(http)["modes"][agent] == "OFFBOARD"
+    assert not agents(http)[agent]["status_reason"]
     assert http.post(f"/api/agents/{agent}/land").status_code == 200
     wait_for(http, lambda s: s[agent]["state"] == "landed", 20, "landed")
-    wait_for(http, lambda s: s[agent]["motors_off"], 5, "disarmed by the vehicle")
-    assert http.post(f"/api/agents/{agent}/disarm").status_code == 200
 
 
 @pytest.mark.slow
