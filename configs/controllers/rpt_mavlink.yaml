@@ -1,9 +1,9 @@
 # RPT gains for physical agents flown with attitude setpoints over MAVLink (physical.setpoints: attitude).
 # Their loop closes through mocap, the GCS control tick, the setpoint stream and the autopilot: about
-# 65 ms of delay in the emulated rig (docs/architecture.md, "Attitude setpoints over MAVLink"), plus the
-# vehicle's own command latency. rpt.yaml (eps 0.2: velocity gain 13.5 1/s) keeps its oscillation
-# bounded only up to ~15 ms of delay; eps 0.4 halves every pole (xy 0.75, 1.3, 4.7 rad/s) and stays
-# stable to ~130 ms on the nuswarm_physical twin (offline, 50 Hz control), twice what the rig measures.
+# 65 ms of delay in the emulated rig, the twin's own 30 ms command latency included (docs/architecture.md,
+# "Physical agents"). rpt.yaml (eps 0.2: velocity gain 13.5 1/s) oscillates from ~20 ms of extra delay
+# on the nominal model; eps 0.4 halves every pole (xy 0.75, 1.3, 4.7 rad/s) and stays stable to ~130 ms
+# on the nuswarm_physical twin (offline, 50 Hz control), twice what the rig measures.
 controller: rpt
 xy:
   omega_n: 1.0        # [rad/s] at eps = 1

@@ -31,6 +31,7 @@ physical:                # the mavlink agents (docs/user-guide.md, "Physical age
   emulate: true          # start the PX4 emulator + mocap emulator (a child process) on loopback ports
   agents: []             # [{url, system_id, rigid_body}] per agent; empty = system ids 1..N, phys-<i>, url auto
   setpoints: position    # position (SET_POSITION_TARGET_LOCAL_NED) or attitude (SET_ATTITUDE_TARGET)
+  attitude_gains: {rpt: rpt_mavlink}  # attitude setpoints: gains with margin for the ~65 ms link delay
   drag_feedforward: true # position setpoints: + nominal rotor drag at the reference velocity (PX4 has no drag model)
   link:
     heartbeat_timeout_s: 2.0   # no HEARTBEAT for this long -> link_lost [s] (PX4 beats at 1 Hz)
