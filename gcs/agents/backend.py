@@ -99,6 +99,11 @@ class AgentBackend(ABC):
     def telemetry(self) -> Telemetry:
         """The latest states of its agents."""
 
+    def state(self) -> QuadState:
+        """The latest states alone (`telemetry().state` without the flags), for readers that need no more,
+        such as the session recording at 100 Hz; a backend with a cheaper path than `telemetry()` overrides it."""
+        return self.telemetry().state
+
     @abstractmethod
     def send_setpoints(self, attitude: AttitudeTarget, reference: TrajectorySample, mode: np.ndarray) -> None:
         """Setpoints for all its agents: attitude targets, the position references they

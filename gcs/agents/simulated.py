@@ -23,7 +23,7 @@ import numpy as np
 from gcs.agents.backend import AgentBackend, MotorMode, Telemetry
 from gcs.geometry import quat_from_yaw, yaw_from_quat
 from gcs.sim_agents import InnerLoopState, Simulator, inner_loop_step
-from gcs.types import AttitudeTarget, TrajectorySample
+from gcs.types import AttitudeTarget, QuadState, TrajectorySample
 
 # The inner loop's signature is settling (vehicle params moved into its gains); pass them only where taken.
 _INNER_LOOP_TAKES_PARAMS = "params" in inspect.signature(inner_loop_step).parameters
@@ -67,6 +67,9 @@ class SimulatedBackend(AgentBackend):
             body_rates=np.zeros((n, 3)),
             acceleration=np.zeros((n, 3)),
         )
+
+    def state(self) -> QuadState:
+        return self.simulator.state
 
     def telemetry(self) -> Telemetry:
         state = self.simulator.state

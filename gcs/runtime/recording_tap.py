@@ -111,10 +111,10 @@ def _mass_kg(vehicle: str) -> float:
 def _state_copies(fleet: Fleet) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Position, velocity, quaternion and body rates (N, ...) of the whole fleet, as fresh arrays.
 
-    Straight from each backend's state: `Fleet.telemetry` would also gather the flags and
-    rotor speeds the recording does not use, and then still need a copy.
+    From each backend's `state()`: `Fleet.telemetry` would also gather the flags and rotor speeds
+    the recording does not use (a simulated backend computes them on every call), and then still need a copy.
     """
-    states = [backend.telemetry().state for backend in fleet.backends]
+    states = [backend.state() for backend in fleet.backends]
     if len(states) == 1:
         s = states[0]
         return s.position.copy(), s.velocity.copy(), s.quaternion.copy(), s.body_rates.copy()
