@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any, TypeVar
 
@@ -70,3 +71,31 @@ def load_yaml_model(model: type[ModelT], path: str | Path) -> ModelT:
     if not isinstance(data, dict):
         raise ConfigError(f"{path}: expected a mapping at the top level, got {type(data).__name__}")
     return validate_mapping(model, data, str(path))
+
+
+def load_component_config(
+    model: type[ModelT], config: str | Path | Mapping[str, Any] | None, *, kind: str, name: str, field: str
+) -> ModelT:
+    """The validated config of the component `name` (a planner, a controller, ...).
+
+    Args:
+        model: the pydantic model of the component's config; `field` names the component in it.
+        config: None for the shipped `configs/<kind>/<name>.yaml`; a preset name or a file path;
+            or a mapping of fields (validated the same way; missing fields take the model's defaults).
+        kind: the config folder ("planners", "controllers").
+        name: the registered component, written into a mapping and checked against a file.
+        field: the model's field naming the component ("planner", "controller").
+
+    Raises:
+        ConfigError: naming the file (or "<name> <field> config"), the field and the reason.
+    """
+    if config is None:
+        config = name
+    if isinstance(config, Mapping):
+        return validate_mapping(model, {field: name, **config}, f"{name} {field} config")
+    path = resolve_config(kind, config)
+    loaded = load_yaml_model(model, path)
+    configures = getattr(loaded, field)
+    if configures != name:
+        raise ConfigError(f"{path}: field {field!r}: configures {configures!r}, not {name!r}")
+    return loaded

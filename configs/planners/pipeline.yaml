@@ -6,7 +6,7 @@ resolution_m: 0.2              # grid cell edge [m]
 safety_margin_m: 0.25          # inflation beyond the largest agent radius [m] (>= half a cell diagonal)
 min_altitude_m: 0.3            # cells below this height are ground [m]
 clearance_weight: 0.0          # A* cost x (1 + w) at zero clearance beyond the inflation [-] (0: shortest path; >0 is ~3-10x slower)
-clearance_reference_m: 0.4     # clearance beyond the inflation where the extra cost vanishes [m]
+clearance_reference_m: 0.6     # clearance beyond the inflation where the extra cost vanishes [m]
 max_speed_m_s: 2.0             # back-end speed limit [m/s]
 max_acceleration_m_s2: 3.0     # back-end acceleration limit [m/s^2]
 time_factor: 1.3               # stretch of the trapezoid time allocation [-]

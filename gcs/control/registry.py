@@ -6,7 +6,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from gcs.config_files import ConfigError, load_yaml_model, resolve_config, validate_mapping
+from gcs.config_files import load_component_config
 from gcs.control.base import Controller, ControllerConfig
 from gcs.control.bounded import BoundedConfig, BoundedController
 from gcs.control.geometric import GeometricConfig, GeometricController
@@ -47,15 +47,7 @@ def load_controller_config(name: str, config: str | Path | Mapping[str, Any] | N
         ConfigError: naming the file (or "<name> controller config"), the field and the reason.
     """
     model, _ = _entry(name)
-    if config is None:
-        config = name
-    if isinstance(config, Mapping):
-        data = {"controller": name, **config}
-        return validate_mapping(model, data, f"{name} controller config")
-    loaded = load_yaml_model(model, resolve_config("controllers", config))
-    if not isinstance(loaded, model):  # pragma: no cover - load_yaml_model returns the model it is given
-        raise ConfigError(f"{config}: not a {name} controller config")
-    return loaded
+    return load_component_config(model, config, kind="controllers", name=name, field="controller")
 
 
 def make_controller(

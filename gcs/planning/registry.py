@@ -10,7 +10,7 @@ from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
-from gcs.config_files import ConfigError, load_yaml_model, resolve_config, validate_mapping
+from gcs.config_files import load_component_config
 from gcs.planning.apf3d import Apf3dConfig, Apf3dPlanner
 from gcs.planning.base import Planner
 from gcs.planning.config import PlannerConfig
@@ -58,15 +58,7 @@ def load_planner_config(name: str, config: str | Path | Mapping[str, Any] | None
         ConfigError: naming the file (or "<name> planner config"), the field and the reason.
     """
     model, _ = _entry(name)
-    if config is None:
-        config = name
-    if isinstance(config, Mapping):
-        return validate_mapping(model, {"planner": name, **config}, f"{name} planner config")
-    path = resolve_config(PLANNER_CONFIG_KIND, config)
-    loaded = load_yaml_model(model, path)
-    if loaded.planner != name:
-        raise ConfigError(f"{path}: field 'planner': configures {loaded.planner!r}, not {name!r}")
-    return loaded
+    return load_component_config(model, config, kind=PLANNER_CONFIG_KIND, name=name, field="planner")
 
 
 def make_planner(
