@@ -6,7 +6,7 @@ loop thread the tap only copies arrays and compares flags, and appends them to a
 lock, no wake-up of another thread per message). One writer thread wakes every
 `WRITE_PERIOD_S`, encodes and writes everything pending, and closes the chunk every half
 `flush_interval_s`, so a crash loses at most about half the flush interval plus one write
-period (0.3 s in `gcs up`, within the 1 s the design allows). When the backlog is full (a
+period (0.35 s in `gcs up`, within the 1 s the design allows). When the backlog is full (a
 disk too slow) messages are dropped and counted; when a write fails (disk full) the writer
 stops and `health()` reports the error: the control loop never blocks or raises.
 """
@@ -44,9 +44,10 @@ logger = logging.getLogger(__name__)
 
 DEFAULT_STATE_RATE_HZ = 100.0
 """Agent states are recorded at most this often [Hz] (the physics rate decimated)."""
-WRITE_PERIOD_S = 0.05
-"""The writer thread wakes this often [s] and writes what is pending: short batches (~1 ms of work for
-100 agents), so it never holds the GIL long against the control loop, and few wake-ups (not one per message)."""
+WRITE_PERIOD_S = 0.1
+"""The writer thread wakes this often [s] and writes what is pending: about one binary message per channel
+(10 state samples), short batches (~1.5 ms of work for 100 agents), so it never holds the GIL long against
+the control loop, and few wake-ups and calls (not one per message or sample)."""
 QUEUE_LIMIT_MESSAGES = 20_000
 """Writer backlog [messages] (~ 40 s at 100 Hz states + 50 Hz references and setpoints) before dropping."""
 _LABELS = np.array([state.label for state in FlightState], dtype=object)
