@@ -1,7 +1,7 @@
 """ROS 2 CDR encoding of flat messages made of arrays (the binary channels of a session recording).
 
 A message here is a fixed list of fields, each an unbounded array (`float64[]`, `float32[]`,
-`uint8[]` or `string[]`), written as ROS 2 writes it: the 4-byte encapsulation header of
+`int32[]`, `uint8[]` or `string[]`), written as ROS 2 writes it: the 4-byte encapsulation header of
 little-endian plain CDR (`00 01 00 00`), then per field a `uint32` element count and the
 elements, each aligned to its own size counted from the end of the header (a `string` is a
 `uint32` length including the NUL, the UTF-8 bytes and the NUL). The schema of a channel is
@@ -20,7 +20,9 @@ import numpy as np
 
 ENCAPSULATION = b"\x00\x01\x00\x00"
 """CDR_LE: plain CDR, little endian (what ROS 2 writes)."""
-_DTYPES: dict[str, np.dtype[Any]] = {"float64": np.dtype("<f8"), "float32": np.dtype("<f4"), "uint8": np.dtype("u1")}
+_DTYPES: dict[str, np.dtype[Any]] = {
+    "float64": np.dtype("<f8"), "float32": np.dtype("<f4"), "int32": np.dtype("<i4"), "uint8": np.dtype("u1"),
+}
 _COUNT = np.dtype("<u4")
 
 
@@ -30,7 +32,8 @@ class MessageDefinition:
 
     Attributes:
         name: schema name written to the file.
-        fields: (field name, element type, comment) with element type one of float64, float32, uint8, string.
+        fields: (field name, element type, comment) with element type one of float64, float32, int32, uint8,
+            string.
         description: a comment line at the top of the schema text.
     """
 
@@ -53,7 +56,7 @@ class MessageDefinition:
 
 
 def dtype_of(kind: str) -> np.dtype[Any]:
-    """The numpy dtype of a numeric element type (float64, float32, uint8)."""
+    """The numpy dtype of a numeric element type (float64, float32, int32, uint8)."""
     return _DTYPES[kind]
 
 

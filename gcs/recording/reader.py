@@ -163,7 +163,7 @@ def _decode_batch(path: Path, topic: str, data: bytes) -> dict[str, Any]:
     shape = (len(t), len(ids))
     for name, values in fields.items():
         shaped = values.reshape(shape + ((schemas.AXES[name],) if name in schemas.AXES else ()))
-        batch[name] = np.asarray(labels)[shaped] if name == "flight_states" else shaped.astype(float)
+        batch[name] = np.asarray(labels)[shaped] if name == "flight_states" else schemas.from_counts(shaped)
     return batch
 
 

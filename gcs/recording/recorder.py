@@ -26,14 +26,15 @@ from gcs.types import AttitudeTarget, QuadState, TrajectorySample
 
 DEFAULT_FLUSH_INTERVAL_S = 1.0
 POSITION_DECIMALS = 5
-"""Recorded precision: the binary channels are float32 (7 significant digits: under 10 um for positions
-within 100 m of the origin); the Foxglove poses are rounded to 1e-5 (10 um). Below any mocap noise."""
+"""Recorded precision: values are rounded to 1e-5 of their unit (10 um for positions; `schemas.QUANTUM`), the
+Foxglove poses too. Below any mocap noise."""
 FOXGLOVE_POSE_PERIOD_S = 0.1
 """Foxglove's pose channel is decimated to 10 Hz (it is for viewing); the state channel has every sample."""
 FLIGHT_STATE_LABELS = tuple(state.label for state in sorted(FlightState))
 """Flight-state code -> label, as written in every state message."""
 _CODE_OF_LABEL = {label: code for code, label in enumerate(FLIGHT_STATE_LABELS)}
 _JSON_OPTIONS = orjson.OPT_SERIALIZE_NUMPY
+_COUNTS = cdr.dtype_of("int32")
 
 
 def _ns(t_s: float) -> int:
@@ -58,7 +59,8 @@ class _Batch:
         if not self.count:
             self.ids = ids
         # Copies (the caller may reuse its arrays) in the written dtypes; shapes are checked by the reader's reshape.
-        piece = {name: np.array(value, dtype=self.dtypes[name]) for name, value in fields.items()}
+        piece = {name: schemas.to_counts(value) if self.dtypes[name] == _COUNTS else np.array(value, self.dtypes[name])
+                 for name, value in fields.items()}
         piece["t"] = np.array(t_s, dtype=float).reshape(-1)
         self.pieces.append(piece)
         self.count += len(piece["t"])

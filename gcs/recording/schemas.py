@@ -1,9 +1,10 @@
 """Channels and schemas of a session recording (MCAP).
 
 The three high-rate channels (agent states at 100 Hz, references and setpoints at the control
-rate) are binary: ROS 2 CDR with `ros2msg` schemas (`BINARY`), each message a batch of up to
+rate) are binary: ROS 2 CDR with `ros2msg` schemas (`BINARY`), each message a batch of about
 `SAMPLES_PER_MESSAGE` consecutive samples of every agent, arrays row-major (sample, agent,
-axis) in float32. Everything else is JSON with JSON-schema schemas (`SCHEMAS`). Foxglove
+axis); their values are int32 counts of `QUANTUM` of the SI unit (`to_counts`, `from_counts`):
+they compress much better than floats. Everything else is JSON with JSON-schema schemas (`SCHEMAS`). Foxglove
 well-known schemas are used where one fits, so Foxglove shows the swarm and the world without
 plugins: `foxglove.PosesInFrame` for agent poses and `foxglove.SceneUpdate` for obstacles.
 Our own schemas (prefix `gcs`) are documented in docs/recording.md. All positions are ENU
@@ -14,6 +15,8 @@ by name).
 from __future__ import annotations
 
 from typing import Any
+
+import numpy as np
 
 from gcs.recording.cdr import MessageDefinition
 
@@ -36,6 +39,33 @@ SAMPLES_PER_MESSAGE = 10
 """Samples per message of a binary channel (0.1 s of states at 100 Hz): few, large records, so the per-record
 cost of the MCAP writer is paid ten times less often. A flush writes a shorter batch."""
 
+COUNTS_PER_UNIT = 100_000
+QUANTUM = 1.0 / COUNTS_PER_UNIT
+"""Value of one count of the int32 fields, in the field's SI unit (10 um, 1e-5 m/s, 1e-5 rad/s, 1e-5 N ...):
+the precision of the recording (the JSON recordings before were rounded to the same), range +-21474 units."""
+MISSING_COUNT = -(2**31)
+"""The count written for NaN, an infinity or a value out of range; read back as NaN."""
+_COUNT_LIMIT = 2**31 - 1
+
+
+def to_counts(values: np.ndarray) -> np.ndarray:
+    """SI values -> int32 counts of `QUANTUM` (rounded to nearest; NaN, inf, out of range -> `MISSING_COUNT`)."""
+    scaled = np.rint(np.asarray(values, dtype=float) * COUNTS_PER_UNIT)
+    if scaled.size == 0 or np.abs(scaled).max() < _COUNT_LIMIT:  # the usual case; max is NaN if any is NaN
+        return scaled.astype("<i4")
+    counts = np.full(scaled.shape, MISSING_COUNT, dtype="<i4")
+    ok = np.abs(scaled) < _COUNT_LIMIT  # False for NaN and inf too
+    counts[ok] = scaled[ok]
+    return counts
+
+
+def from_counts(counts: np.ndarray) -> np.ndarray:
+    """int32 counts -> SI values (float64; `MISSING_COUNT` -> NaN)."""
+    values = counts / COUNTS_PER_UNIT  # dividing by the integer gives the shortest decimal (1.91229, not ...0001)
+    values[counts == MISSING_COUNT] = np.nan
+    return values
+
+
 _T = ("t", "float64", "server clock [s] of each sample, shape (T,)")
 _IDS = ("ids", "string", "agent ids, shape (N,): column i of every array is agent ids[i]")
 
@@ -47,10 +77,10 @@ BINARY: dict[str, MessageDefinition] = {
             _IDS,
             ("flight_state_labels", "string", "name of each flight-state code"),
             ("flight_states", "uint8", "flight-state codes (index into flight_state_labels), shape (T, N)"),
-            ("position", "float32", "[m; ENU world], shape (T, N, 3)"),
-            ("velocity", "float32", "[m/s; ENU world], shape (T, N, 3)"),
-            ("quaternion", "float32", "attitude w, x, y, z body->world, shape (T, N, 4)"),
-            ("body_rates", "float32", "[rad/s; body FLU], shape (T, N, 3)"),
+            ("position", "int32", "[1e-5 m; ENU world], shape (T, N, 3)"),
+            ("velocity", "int32", "[1e-5 m/s; ENU world], shape (T, N, 3)"),
+            ("quaternion", "int32", "attitude w, x, y, z body->world [1e-5], shape (T, N, 4)"),
+            ("body_rates", "int32", "[1e-5 rad/s; body FLU], shape (T, N, 3)"),
         ),
         "gcs agent states: T consecutive samples of N agents, arrays row-major (sample, agent, axis).",
     ),
@@ -59,10 +89,10 @@ BINARY: dict[str, MessageDefinition] = {
         (
             _T,
             _IDS,
-            ("position", "float32", "[m; ENU world], shape (T, N, 3)"),
-            ("velocity", "float32", "[m/s], shape (T, N, 3)"),
-            ("acceleration", "float32", "[m/s^2], shape (T, N, 3)"),
-            ("yaw", "float32", "[rad], shape (T, N)"),
+            ("position", "int32", "[1e-5 m; ENU world], shape (T, N, 3)"),
+            ("velocity", "int32", "[1e-5 m/s], shape (T, N, 3)"),
+            ("acceleration", "int32", "[1e-5 m/s^2], shape (T, N, 3)"),
+            ("yaw", "int32", "[1e-5 rad], shape (T, N)"),
         ),
         "gcs position-controller references: T consecutive control ticks of N agents, row-major.",
     ),
@@ -71,9 +101,9 @@ BINARY: dict[str, MessageDefinition] = {
         (
             _T,
             _IDS,
-            ("thrust", "float32", "collective thrust command [N], shape (T, N)"),
-            ("quaternion", "float32", "attitude setpoint w, x, y, z body->world, shape (T, N, 4)"),
-            ("acceleration", "float32", "acceleration setpoint [m/s^2; ENU world], shape (T, N, 3)"),
+            ("thrust", "int32", "collective thrust command [1e-5 N], shape (T, N)"),
+            ("quaternion", "int32", "attitude setpoint w, x, y, z body->world [1e-5], shape (T, N, 4)"),
+            ("acceleration", "int32", "acceleration setpoint [1e-5 m/s^2; ENU world], shape (T, N, 3)"),
         ),
         "gcs controller outputs: T consecutive control ticks of N agents, row-major.",
     ),

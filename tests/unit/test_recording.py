@@ -112,7 +112,9 @@ def test_binary_channels_decode_with_a_standard_ros2_decoder(tmp_path, rng):
     assert [len(b.t) for b in batches] == [10, 10, 5]
     first = batches[0]
     assert first.ids == IDS and first.flight_state_labels[first.flight_states[0]] == "hovering"
-    np.testing.assert_allclose(np.reshape(first.position, (10, 3, 3))[4], states[4].position, atol=1e-6)
+    # int32 counts of QUANTUM (10 um for positions)
+    position = np.reshape(first.position, (10, 3, 3))[4] * schemas.QUANTUM
+    np.testing.assert_allclose(position, states[4].position, rtol=0, atol=schemas.QUANTUM / 2 + 1e-12)
 
 
 def test_cdr_round_trip_and_alignment():
@@ -210,5 +212,14 @@ def test_samples_in_batches_and_wrong_fields(tmp_path, rng):
             recorder.record_samples(schemas.SETPOINTS, np.zeros(1), IDS, {"thrust": np.zeros((1, 3))})
     series = read_session(path).states()
     np.testing.assert_allclose(series.t, np.arange(7) * 0.01)
-    np.testing.assert_allclose(series.velocity, np.stack([s.velocity for s in states]), atol=1e-6)
+    np.testing.assert_allclose(series.velocity, np.stack([s.velocity for s in states]), rtol=0,
+                               atol=schemas.QUANTUM / 2 + 1e-12)
     assert series.flight_states[6].tolist() == ["hovering"] * 3
+
+
+def test_counts_keep_nan_and_out_of_range_as_nan():
+    values = np.array([1.234564, -0.000004, np.nan, np.inf, 3e5, -21474.0])
+    back = schemas.from_counts(schemas.to_counts(values))
+    np.testing.assert_array_equal(back[[0, 1, 5]], [1.23456, -0.0, -21474.0])
+    assert np.isnan(back[2:5]).all()
+    assert repr(float(schemas.from_counts(schemas.to_counts(np.array([1.91229])))[0])) == "1.91229"
