@@ -34,6 +34,7 @@ from gcs.api.fast_lane import FastLaneApp
 from gcs.runtime.assembly import build
 from gcs.runtime.commands import CommandDispatcher
 from gcs.runtime.context import ServerContext
+from gcs.runtime.gil import GilHandOver
 from gcs.runtime.recording_tap import start_recording
 from gcs.runtime.scheduler import PeriodicLoop
 from gcs.runtime.settings import ServerSettings
@@ -62,7 +63,8 @@ def create_app(
 
     @contextlib.asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
-        assembly = build(settings, clock, planner_process=True)
+        # Hand-over points in the loop: a thread waiting for the GIL (the e-stop lane) gets it (gcs.runtime.gil).
+        assembly = build(settings, clock, planner_process=True, hand_over=GilHandOver())
         station = assembly.station
         if assembly.physical is not None:  # MAVLink link, mocap and the emulated rig; waits for every vehicle
             try:

@@ -25,6 +25,7 @@ from gcs.control.registry import make_controller
 from gcs.mavlink_link.setpoints import ThrustScale
 from gcs.planning.base import Planner
 from gcs.runtime.direct_planner import DIRECT_PLANNER_NAME, DirectFallbackPlanner
+from gcs.runtime.gil import GilHandOver
 from gcs.runtime.physical import PhysicalAgents, build_physical
 from gcs.runtime.planner_runner import InlinePlannerRunner, PlannerRunner, ProcessPlannerRunner
 from gcs.runtime.scheduler import FixedRateScheduler
@@ -129,7 +130,11 @@ def start_positions(world: World, count: int, spacing_m: float, min_spacing_m: f
 
 
 def build(
-    settings: ServerSettings, clock: Callable[[], float] = time.monotonic, *, planner_process: bool = False
+    settings: ServerSettings,
+    clock: Callable[[], float] = time.monotonic,
+    *,
+    planner_process: bool = False,
+    hand_over: GilHandOver | None = None,
 ) -> Assembly:
     """World, registry, simulated backend(s), planner, controller, station and scheduler from `settings`.
 
@@ -137,6 +142,7 @@ def build(
         settings: validated settings.
         clock: monotonic time source [s].
         planner_process: run the planner in a child process (the server) instead of inline (tests, headless).
+        hand_over: the scheduler's GIL hand-over points (the server, where other threads wait for the GIL).
     """
     world = load_world(settings.world)
     ground_z = float(world.bounds.min_m[2])
@@ -242,6 +248,7 @@ def build(
         on_control=station.control,
         on_planning=station.planning,
         clock=clock,
+        hand_over=hand_over,
     )
     if simulator is not None and not math.isclose(scheduler.dt, simulator.dt):
         raise ValueError("scheduler and simulator disagree on the physics step")

@@ -21,10 +21,15 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from gcs.runtime.gil import GilHandOver
+
 Clock = Callable[[], float]
 """Monotonic time source [s]."""
 
 _LATENESS_WINDOW = 2048
+HAND_OVER_STEPS = 2
+"""With a hand-over, physics runs at most this many steps per call (100 agents and 50 twins: ~0.5 ms a step);
+single steps cost ~10 % more loop CPU in call overhead."""
 
 
 @dataclass
@@ -86,6 +91,9 @@ class FixedRateScheduler:
         on_planning: planning tick at station time t [s].
         clock: monotonic time source [s].
         max_catch_up_s: longest backlog [s] run to catch up before re-anchoring.
+        hand_over: called after every control and planning tick and between physics batches of at
+            most `HAND_OVER_STEPS` steps, so that other threads get the GIL within a stretch of loop
+            work (`gcs.runtime.gil`); None: physics in batches up to the next tick, no hand-over.
     """
 
     def __init__(
@@ -99,6 +107,7 @@ class FixedRateScheduler:
         on_planning: Callable[[float], None],
         clock: Clock = time.monotonic,
         max_catch_up_s: float = 0.25,
+        hand_over: GilHandOver | None = None,
     ) -> None:
         self.dt = 1.0 / physics_hz
         self.control_every = _ratio(physics_hz, control_hz, "control")
@@ -114,6 +123,7 @@ class FixedRateScheduler:
         self._t0 = 0.0
         self._started_at = 0.0
         self.started = False
+        self.hand_over = hand_over
 
     @property
     def time_s(self) -> float:
@@ -156,13 +166,20 @@ class FixedRateScheduler:
         self._run_until(min(due, boundary), timed=True)
 
     def _run_until(self, target: int, *, timed: bool) -> None:
-        clock = self.clock
+        clock, hand_over = self.clock, self.hand_over
         while self.steps < target:
             if self.steps % self.planning_every == 0:
                 self._tick(self.planning, lambda: self._on_planning(self.time_s), timed)
+                if hand_over is not None:
+                    hand_over()
             if self.steps % self.control_every == 0:
                 self._tick(self.control, lambda: self._on_control(self.time_s), timed)
+                if hand_over is not None:
+                    hand_over()
             batch = min(target - self.steps, self.control_every - self.steps % self.control_every)
+            if hand_over is not None:
+                batch = min(batch, HAND_OVER_STEPS)
+                hand_over()
             start = clock()
             self._on_physics(batch)
             busy = clock() - start
@@ -187,7 +204,10 @@ class FixedRateScheduler:
         self.start()
         while not stop.is_set():
             self.run_due()
-            await sleep(max(self.deadline(self.steps) - self.clock(), 0.0))
+            delay = max(self.deadline(self.steps) - self.clock(), 0.0)
+            await sleep(delay)
+            if delay > 0.0 and self.hand_over is not None:
+                self.hand_over.rested()
 
 
 class PeriodicLoop:
