@@ -40,6 +40,7 @@ headless scenario runner, which must be deterministic) every agent that needs it
 from __future__ import annotations
 
 import time
+from collections import deque
 from typing import Annotated, Literal
 
 import numpy as np
@@ -116,6 +117,9 @@ class PipelineConfig(PlannerConfig):
         return self
 
 
+TIMING_HISTORY = 100_000
+"""Replan and sensing timings kept [-]: a scenario keeps all of them, a server running for days the latest."""
+
 _STOPPED = "stopped"
 
 
@@ -139,8 +143,8 @@ class PipelinePlanner(Planner):
         self._sensed: SensedGrids | None = None
         self._rng = np.random.default_rng(seed)
         self._inflation_m = -1.0
-        self.sensing_durations_s: list[float] = []
-        """Wall-clock time of every sensing + map update (`map: sensed`, all agents at once) [s]."""
+        self.sensing_durations_s: deque[float] = deque(maxlen=TIMING_HISTORY)
+        """Wall-clock time of the latest sensing + map updates (`map: sensed`, all agents at once) [s]."""
         self._bank: TrajectoryBank | None = None
         self._horizon_cache: tuple[np.ndarray, np.ndarray] | None = None
         """This update's horizon times (T,) [s] and planned positions (T, N, 3) [m] (see `_conflicts`)."""
@@ -150,10 +154,10 @@ class PipelinePlanner(Planner):
         self._retry_at_s = np.full(count, np.inf)
         self._speedup_at_s = np.full(count, np.inf)
         self._time_s = 0.0
-        self.replan_durations_s: list[float] = []
-        """Wall-clock time of every single-agent replan [s] (for benchmarks)."""
-        self.replan_cpu_s: list[float] = []
-        """CPU time of the planning thread in every single-agent replan [s] (for benchmarks)."""
+        self.replan_durations_s: deque[float] = deque(maxlen=TIMING_HISTORY)
+        """Wall-clock time of the latest single-agent replans [s] (for benchmarks)."""
+        self.replan_cpu_s: deque[float] = deque(maxlen=TIMING_HISTORY)
+        """CPU time of the planning thread in the latest single-agent replans [s] (for benchmarks)."""
         self.update_budget_s: float | None = None
         """Wall-time budget of one update [s] (None: replan every agent that needs it)."""
         self._queued = np.full(count, _NOT_NEEDED, dtype=np.int64)
