@@ -132,6 +132,11 @@ class SearchWorkspace:
         self.seen = np.zeros(self.size, dtype=np.int32)
         self.closed = np.zeros(self.size, dtype=np.int32)
 
+    @functools.cached_property
+    def unit_cost(self) -> np.ndarray:
+        """Move-cost factor 1 in every cell (size,), for grids without a cost field; read only by convention."""
+        return np.ones(self.size)
+
     def next_stamp(self) -> int:
         """The stamp of a new search (clearing the stamps when they run out)."""
         if self.stamp >= _STAMP_LIMIT:
@@ -168,28 +173,30 @@ class SearchGrid:
     _lengths: np.ndarray = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
-        padded = np.pad(self.free, 1, constant_values=False)
-        _, sy, sz = padded.shape
+        padded_shape = tuple(int(s) + 2 for s in self.free.shape)
+        _, sy, sz = padded_shape
         self._strides = (sy * sz, sz)
-        size = padded.size
-        if self.move_mask is None:
-            self._mask = _move_masks(padded).ravel()
-        elif self.move_mask.shape != (size,):
-            raise ValueError(f"move_mask must have shape ({size},) (the padded grid, flat), got {self.move_mask.shape}")
-        else:
-            self._mask = self.move_mask
-        cost = np.ones(padded.shape)
-        if self.cost_factor is not None:
-            if np.any(self.cost_factor < 1.0):
-                raise ValueError("cost_factor must be >= 1 everywhere (else the heuristic is not admissible)")
-            cost[1:-1, 1:-1, 1:-1] = self.cost_factor
-        self._cost = cost.ravel()
-        self._offsets = NEIGHBOUR_OFFSETS @ np.array([self._strides[0], self._strides[1], 1], dtype=np.int64)
-        self._lengths = np.linalg.norm(NEIGHBOUR_OFFSETS, axis=1) * self.resolution_m
+        size = int(np.prod(padded_shape))
         if self.workspace is None:
             self.workspace = SearchWorkspace(size)
         elif self.workspace.size != size:
             raise ValueError(f"workspace is for {self.workspace.size} cells, the padded grid has {size}")
+        if self.move_mask is None:
+            self._mask = _move_masks(np.pad(self.free, 1, constant_values=False)).ravel()
+        elif self.move_mask.shape != (size,):
+            raise ValueError(f"move_mask must have shape ({size},) (the padded grid, flat), got {self.move_mask.shape}")
+        else:
+            self._mask = self.move_mask
+        if self.cost_factor is None:
+            self._cost = self.workspace.unit_cost  # shared, never written: grids rebuilt often skip a full allocation
+        else:
+            if np.any(self.cost_factor < 1.0):
+                raise ValueError("cost_factor must be >= 1 everywhere (else the heuristic is not admissible)")
+            cost = np.ones(padded_shape)
+            cost[1:-1, 1:-1, 1:-1] = self.cost_factor
+            self._cost = cost.ravel()
+        self._offsets = NEIGHBOUR_OFFSETS @ np.array([self._strides[0], self._strides[1], 1], dtype=np.int64)
+        self._lengths = np.linalg.norm(NEIGHBOUR_OFFSETS, axis=1) * self.resolution_m
 
     @functools.cached_property
     def _python_tables(self) -> tuple[list[int], list[float], tuple[list[int], ...]]:

@@ -314,8 +314,7 @@ class SensedGrids:
         at its expansion budget instead).
         """
         free = np.ascontiguousarray(self.padded_free[agent, 1:-1, 1:-1, 1:-1])
-        clearance = np.full(free.shape, -np.inf)
-        clearance[free] = self.inflation_m
+        clearance = np.where(free, self.inflation_m, -np.inf)
         return PlanningGrid(
             origin_m=self.base.origin_m,
             resolution_m=self.base.resolution_m,
