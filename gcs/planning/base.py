@@ -110,6 +110,14 @@ class Planner(ABC):
         """`preview` of agents 0..count-1. Default: one call per agent."""
         return tuple(self.preview(agent, horizon_s, points) for agent in range(count))
 
+    def prepare(self, radius_m: np.ndarray) -> None:
+        """Build ahead what the first `update` needs for agents of these radii (N,) [m]; default: nothing.
+
+        The server calls it before its loops start, so a slow first update (grids, distance
+        fields) does not cost planning ticks.
+        """
+        return
+
     def set_update_budget(self, budget_s: float | None) -> None:
         """Ask `update` to take about at most `budget_s` [s] of wall time (None: no bound).
 

@@ -177,6 +177,10 @@ class PipelinePlanner(Planner):
             self.compile_s += warm_up_sensing()
 
     # -- grid and limits ------------------------------------------------------------------------------
+    def prepare(self, radius_m: np.ndarray) -> None:
+        """Build the planning grid (and `map: sensed`'s maps) for these radii now, not in the first update."""
+        self._ensure_search(np.asarray(radius_m, dtype=float))
+
     def _ensure_search(self, radius: np.ndarray) -> AgentSearch:
         inflation = float(np.max(radius)) + self.config.safety_margin_m
         if self._search is None or inflation > self._inflation_m + 1e-9:

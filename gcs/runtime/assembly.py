@@ -83,16 +83,18 @@ def make_planner_by_name(
 
 
 def planner_factory(
-    world: World, settings: ServerSettings, count: int, *, in_process: bool
+    world: World, settings: ServerSettings, radius_m: np.ndarray, *, in_process: bool
 ) -> Callable[[str], PlannerRunner]:
     """name -> a runner with a new planner (ValueError for unknown names).
 
     Args:
         world: the loaded world (used inline; the child process reloads it by name).
         settings: server settings (planner config, seed).
-        count: number of agents.
+        radius_m: the agents' collision radii (N,) [m]; the child process prepares its planner for
+            them before it reports ready (`Planner.prepare`), so the first planning ticks are not missed.
         in_process: True for the inline runner, False for a child process.
     """
+    count = len(radius_m)
 
     def make(name: str) -> PlannerRunner:
         if name not in available_planners():
@@ -102,7 +104,9 @@ def planner_factory(
             return InlinePlannerRunner(make_planner_by_name(name, settings.world, config, count, settings.seed, world))
         maker = functools.partial(make_planner_by_name, name, settings.world, config, count, settings.seed)
         # References tabulated at half the control rate (interpolated in between), 3 s ahead.
-        return ProcessPlannerRunner(maker, control_dt_s=2.0 / settings.rates.control_hz, horizon_s=3.0)
+        return ProcessPlannerRunner(
+            maker, control_dt_s=2.0 / settings.rates.control_hz, horizon_s=3.0, radius_m=np.array(radius_m, dtype=float)
+        )
 
     return make
 
@@ -206,7 +210,7 @@ def build(
             groups.append((slice(n_mavlink, len(agents)), make_controller(name, virtual_params, config)))
         return ControllerGroups(groups)
 
-    make_planner = planner_factory(world, settings, len(agents), in_process=not planner_process)
+    make_planner = planner_factory(world, settings, registry.radius_m, in_process=not planner_process)
     planner_name = settings.planner
     try:
         planner = make_planner(planner_name)

@@ -125,14 +125,20 @@ def _worker(
     make: PlannerMaker,
     horizon: tuple[float, int],
     budget_s: float | None = UPDATE_BUDGET_S,
+    radius_m: np.ndarray | None = None,
 ) -> None:
-    # Ctrl-C reaches the whole process group; the server shuts this process down itself.
+    # Ctrl-C (and a SIGTERM sent to the group, as `timeout` and service managers do) reaches this
+    # process too; the server shuts it down itself (or it ends when the pipe closes), so that the
+    # server's own orderly shutdown does not first report "the planner process has exited".
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
     # Planning yields the CPU to the server's physics and control loops when they compete for it.
     with contextlib.suppress(OSError):
         os.nice(PLANNER_NICENESS)
     planner = make()  # compiles or loads the planner's kernels here, before "ready"
     planner.set_update_budget(budget_s)
+    if radius_m is not None:
+        planner.prepare(radius_m)  # and builds what its first update needs
     dt_s, steps = horizon
     connection.send(("ready", None))
     while True:
@@ -162,6 +168,8 @@ class ProcessPlannerRunner:
         start_timeout_s: how long to wait for the child to build its planner.
         update_budget_s: wall-time budget of one update [s] (None: unbounded); an update that
             finishes within the planning period is never skipped by the station.
+        radius_m: the agents' radii (N,) [m]: the child prepares the planner for them before it
+            reports ready (`Planner.prepare`); None: the first update does it.
     """
 
     def __init__(
@@ -172,12 +180,16 @@ class ProcessPlannerRunner:
         horizon_s: float = 4.0,
         start_timeout_s: float = 60.0,
         update_budget_s: float | None = UPDATE_BUDGET_S,
+        radius_m: np.ndarray | None = None,
     ) -> None:
         context = multiprocessing.get_context("spawn")
         self._connection, child = context.Pipe()
         steps = max(2, round(horizon_s / control_dt_s) + 1)
         self._process = context.Process(
-            target=_worker, args=(child, make, (control_dt_s, steps), update_budget_s), name="gcs-planner", daemon=True
+            target=_worker,
+            args=(child, make, (control_dt_s, steps), update_budget_s, radius_m),
+            name="gcs-planner",
+            daemon=True,
         )
         self._process.start()
         child.close()

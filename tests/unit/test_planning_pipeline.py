@@ -173,3 +173,17 @@ def test_culled_conflict_check_equals_the_all_pairs_check():
         np.testing.assert_array_equal(culled, expected)
         checked += int(expected.sum())
     assert checked > 0  # the crossing plans do give conflicts to find
+
+
+def test_prepare_builds_the_grid_the_first_update_uses(forest):
+    """The server prepares the planner before its loops start, so the first update does not build the grid."""
+    planner = make_planner("pipeline", forest, count=2)
+    assert planner.grid is None
+    planner.prepare(np.full(2, RADIUS_M))
+    grid = planner.grid
+    assert grid is not None
+    assert grid.inflation_m == pytest.approx(RADIUS_M + planner.config.safety_margin_m)
+    planner.update(_inputs(0.0, [[-8.0, 0.0, 1.5], [-8.0, 2.0, 1.5]], [[8.0, 0.0, 1.5], [8.0, 2.0, 1.5]]))
+    assert planner.grid is grid  # not rebuilt
+    planner.prepare(np.full(2, 2 * RADIUS_M))  # larger agents: a new, more inflated grid
+    assert planner.grid is not grid and planner.grid.inflation_m > grid.inflation_m
