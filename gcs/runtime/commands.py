@@ -162,14 +162,17 @@ class CommandDispatcher:
             return False
 
     async def select_planner(self, name: str) -> str:
-        return self._select("planner", self.executor.select_planner, name)
+        """Swap the planner. Its new runner (a process start and its grids: a second or more) is
+        built in a worker thread, so the server loop's physics, control and UI keep their rates;
+        the station swaps it in under its lock."""
+        return await self._select("planner", self.executor.select_planner, name, in_thread=True)
 
     async def select_controller(self, name: str) -> str:
-        return self._select("controller", self.executor.select_controller, name)
+        return await self._select("controller", self.executor.select_controller, name, in_thread=False)
 
-    def _select(self, kind: str, select: Callable[[str], str], name: str) -> str:
+    async def _select(self, kind: str, select: Callable[[str], str], name: str, *, in_thread: bool) -> str:
         try:
-            chosen = select(name)
+            chosen = await asyncio.to_thread(select, name) if in_thread else select(name)
         except ValueError as error:
             for listener in self.listeners:
                 listener.selection_done(kind, name, str(error))

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import time
 
 import httpx
 import pytest
@@ -162,3 +163,24 @@ def test_planner_and_controller_selection(http) -> None:
     assert http.put("/api/controller", json={"name": "rpt"}).json()["current"] == "rpt"
     assert http.put("/api/planner", json={"name": "direct"}).json()["current"] == "direct"
     assert http.put("/api/planner", json={"name": "pipeline"}).json()["current"] == "pipeline"
+
+
+def test_planner_swap_does_not_stall_the_loops(http) -> None:
+    """A new planner process takes a second or more to start; the loops must keep running meanwhile."""
+
+    def physics_skipped() -> int:
+        loops = {loop["name"]: loop for loop in http.get("/api/health").json()["loops"]}
+        return int(loops["physics"]["skipped"])
+
+    before = physics_skipped()
+    began = time.monotonic()
+    response = http.put("/api/planner", json={"name": "olfati_saber"})
+    took_s = time.monotonic() - began
+    skipped_s = (physics_skipped() - before) / 500.0  # physics periods the loop missed outright
+    assert response.status_code == 200 and response.json()["current"] == "olfati_saber"
+    try:
+        # Built on the server loop (before the fix) the loops stood still for the whole start,
+        # less the 0.25 s they catch up: 0.9 s of 1.2 s skipped on a quiet machine.
+        assert skipped_s <= 0.5 * took_s, f"{skipped_s:.2f} s of physics skipped during a {took_s:.2f} s swap"
+    finally:
+        assert http.put("/api/planner", json={"name": "pipeline"}).json()["current"] == "pipeline"
