@@ -6,30 +6,15 @@ import numpy as np
 import pytest
 
 from gcs.config_files import ConfigError
-from gcs.planning import PlanningInput, PlanStatus, available_planners, load_planner_config, make_planner
+from gcs.planning import PlanStatus, available_planners, load_planner_config, make_planner
 from gcs.planning.trajectory import Polynomial, minimum_jerk_from_state
 from gcs.virtual_world.geofence import AxisAlignedBox
 from gcs.virtual_world.primitives import Boxes
 from gcs.virtual_world.world import World
 from gcs.virtual_world.world_file import load_world
+from tests.unit.planning_helpers import RADIUS_M, planning_inputs
 
 pytestmark = pytest.mark.unit
-
-RADIUS_M = 0.1
-
-
-def _inputs(t, position, goal, velocity=None):
-    position = np.atleast_2d(np.asarray(position, dtype=float))
-    n = position.shape[0]
-    return PlanningInput(
-        time_s=t,
-        position=position,
-        velocity=np.zeros((n, 3)) if velocity is None else velocity,
-        yaw=np.zeros(n),
-        goal=np.atleast_2d(np.asarray(goal, dtype=float)),
-        active=np.ones(n, dtype=bool),
-        radius=np.full(n, RADIUS_M),
-    )
 
 
 @pytest.fixture(scope="module")
@@ -47,7 +32,7 @@ def _caged_world() -> World:
 
 def test_trajectory_respects_limits_and_corridor(forest):
     planner = make_planner("pipeline", forest, count=1)
-    update = planner.update(_inputs(0.0, [[-9.0, -6.0, 1.5]], [[9.0, 6.0, 1.5]]))
+    update = planner.update(planning_inputs(0.0, [[-9.0, -6.0, 1.5]], [[9.0, 6.0, 1.5]]))
     assert update.status[0] == PlanStatus.TRACKING
     trajectory = planner.trajectory(0)
     t = np.arange(0.0, trajectory.end_time_s, 0.01)
@@ -63,9 +48,9 @@ def test_trajectory_respects_limits_and_corridor(forest):
 
 def test_replan_on_goal_change_is_continuous(forest):
     planner = make_planner("pipeline", forest, count=1)
-    planner.update(_inputs(0.0, [[-9.0, 0.0, 1.5]], [[9.0, 0.0, 1.5]]))
+    planner.update(planning_inputs(0.0, [[-9.0, 0.0, 1.5]], [[9.0, 0.0, 1.5]]))
     before = planner.sample(3.0)
-    update = planner.update(_inputs(3.0, before.position, [[9.0, -6.0, 2.0]], before.velocity))
+    update = planner.update(planning_inputs(3.0, before.position, [[9.0, -6.0, 2.0]], before.velocity))
     assert update.replanned[0] and update.status[0] == PlanStatus.TRACKING
     after = planner.sample(3.0)
     np.testing.assert_allclose(after.position, before.position, atol=1e-9)
@@ -79,14 +64,14 @@ def test_unreachable_goal_holds_with_no_path():
     world = _caged_world()
     planner = make_planner("pipeline", world, count=1)
     start = np.array([[-3.0, -3.0, 1.5]])
-    update = planner.update(_inputs(0.0, start, [[2.0, 2.0, 1.5]]))
+    update = planner.update(planning_inputs(0.0, start, [[2.0, 2.0, 1.5]]))
     assert update.status[0] == PlanStatus.NO_PATH
     assert "unreachable" in update.messages[0]
     for t in np.linspace(0.0, 10.0, 21):
         sample = planner.sample(t)
         np.testing.assert_allclose(sample.position, start)  # holds: never a straight line into the cage
         np.testing.assert_allclose(sample.velocity, 0.0)
-    assert planner.update(_inputs(1.5, start, [[2.0, 2.0, 1.5]])).status[0] == PlanStatus.NO_PATH
+    assert planner.update(planning_inputs(1.5, start, [[2.0, 2.0, 1.5]])).status[0] == PlanStatus.NO_PATH
 
 
 @pytest.mark.parametrize(
@@ -96,7 +81,7 @@ def test_unreachable_goal_holds_with_no_path():
 def test_invalid_goal_is_rejected_with_reason(goal, reason):
     planner = make_planner("pipeline", _caged_world(), count=2)
     start = np.array([[-3.0, -3.0, 1.5], [-3.0, 3.0, 1.5]])
-    update = planner.update(_inputs(0.0, start, [goal, [-1.0, 3.0, 1.5]]))
+    update = planner.update(planning_inputs(0.0, start, [goal, [-1.0, 3.0, 1.5]]))
     assert update.status[0] == PlanStatus.REJECTED and reason in update.messages[0]
     assert update.status[1] == PlanStatus.TRACKING
     np.testing.assert_allclose(planner.sample(5.0).position[0], start[0])
@@ -106,7 +91,7 @@ def test_two_agents_swapping_places_keep_apart():
     bounds = AxisAlignedBox(np.array([-6.0, -3.0, 0.0]), np.array([6.0, 3.0, 3.0]))
     planner = make_planner("pipeline", World(bounds=bounds), count=2)
     start = np.array([[-4.0, 0.0, 1.5], [4.0, 0.0, 1.5]])
-    planner.update(_inputs(0.0, start, start[::-1]))
+    planner.update(planning_inputs(0.0, start, start[::-1]))
     t = np.arange(0.0, 20.0, 0.05)
     positions = np.stack([planner.sample(x).position for x in t])
     gap = np.linalg.norm(positions[:, 0] - positions[:, 1], axis=1)
@@ -135,7 +120,7 @@ def test_update_budget_spreads_replans_over_updates(forest):
     goal = start + np.array([18.0, 0.0, 0.0])
     replanned = []
     for k in range(4):
-        update = planner.update(_inputs(0.1 * k, start, goal))
+        update = planner.update(planning_inputs(0.1 * k, start, goal))
         replanned.append(np.flatnonzero(update.replanned).tolist())
     assert [len(r) for r in replanned] == [1, 1, 1, 1]
     assert sorted(agent for r in replanned for agent in r) == [0, 1, 2, 3]  # each exactly once, none starved
@@ -152,12 +137,12 @@ def test_culled_conflict_check_equals_the_all_pairs_check():
     rng = np.random.default_rng(4)
     start = np.column_stack([rng.uniform(-8, 8, n), rng.uniform(-8, 8, n), np.full(n, 1.5)])
     goal = start[rng.permutation(n)] + np.array([0.0, 0.0, 0.3])
-    planner.update(_inputs(0.0, start, goal))
+    planner.update(planning_inputs(0.0, start, goal))
     for agent in range(n):  # straight crossing flights that ignore each other (some must conflict)
         waypoints = np.stack([start[agent], goal[agent]])
         coefficients = minimum_jerk_from_state(waypoints, np.array([6.0]), np.zeros(3), np.zeros(3))
         planner._bank.set(agent, Polynomial(coefficients, np.array([0.5, 6.5])))
-    inputs = _inputs(1.0, start, goal)
+    inputs = planning_inputs(1.0, start, goal)
     checked = 0
     for stationary in (np.zeros(n, dtype=bool), rng.random(n) < 0.3):
         culled = planner._conflicts(inputs, stationary, start)
@@ -183,7 +168,7 @@ def test_prepare_builds_the_grid_the_first_update_uses(forest):
     grid = planner.grid
     assert grid is not None
     assert grid.inflation_m == pytest.approx(RADIUS_M + planner.config.safety_margin_m)
-    planner.update(_inputs(0.0, [[-8.0, 0.0, 1.5], [-8.0, 2.0, 1.5]], [[8.0, 0.0, 1.5], [8.0, 2.0, 1.5]]))
+    planner.update(planning_inputs(0.0, [[-8.0, 0.0, 1.5], [-8.0, 2.0, 1.5]], [[8.0, 0.0, 1.5], [8.0, 2.0, 1.5]]))
     assert planner.grid is grid  # not rebuilt
     planner.prepare(np.full(2, 2 * RADIUS_M))  # larger agents: a new, more inflated grid
     assert planner.grid is not grid and planner.grid.inflation_m > grid.inflation_m

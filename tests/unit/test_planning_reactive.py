@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from gcs.planning import PlanningInput, PlanStatus, make_planner
+from gcs.planning import PlanStatus, make_planner
 from gcs.planning.apf3d import Threats, merge_threats
 from gcs.planning.paths import smooth_corners, time_path
 from gcs.planning.reynolds import follower_commands
@@ -13,13 +13,9 @@ from gcs.virtual_world.geofence import AxisAlignedBox
 from gcs.virtual_world.primitives import Cylinders
 from gcs.virtual_world.world import World
 from gcs.virtual_world.world_file import load_world
+from tests.unit.planning_helpers import planning_inputs
 
 pytestmark = pytest.mark.unit
-
-
-def _inputs(t, position, goal):
-    n = position.shape[0]
-    return PlanningInput(t, position, np.zeros((n, 3)), np.zeros(n), goal, np.ones(n, bool), np.full(n, 0.1))
 
 
 def test_reynolds_law_matches_brute_force(rng):
@@ -43,7 +39,7 @@ def test_reynolds_followers_act_on_delayed_states():
     goal = np.array([[8.0, 0.0, 1.0], [np.nan] * 3])
     leader_path = [np.array([[x, 0.0, 1.0], [-4.0, 2.0, 1.0]]) for x in (0.0, 0.0, 0.0, 0.0, 4.0)]
     for k, position in enumerate(leader_path):
-        update = planner.update(_inputs(0.1 * k, position, goal))
+        update = planner.update(planning_inputs(0.1 * k, position, goal))
     # At t = 0.4 the leader jumped to x = 4, but the follower still sees it at t = 0.1 (x = 0).
     velocity = planner.sample(0.4).velocity[1]
     expected = np.array([4.0, -2.0, 0.0]) / np.linalg.norm([4.0, -2.0])
@@ -68,7 +64,7 @@ def test_apf_avoids_a_wall_of_pillars_or_refuses():
     world = World(bounds=bounds, cylinders=wall)
     planner = make_planner("apf3d", world, count=1)
     start, goal = np.array([[-4.0, 0.0, 1.0]]), np.array([[4.0, 0.0, 1.0]])
-    update = planner.update(_inputs(0.0, start, goal))
+    update = planner.update(planning_inputs(0.0, start, goal))
     assert planner.combined.any() and planner.threats.centre.shape[0] < 7  # close pillars combined
     if update.status[0] == PlanStatus.TRACKING:
         path = planner._bank.positions(np.arange(0.0, 30.0, 0.05))[:, 0]

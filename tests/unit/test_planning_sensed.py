@@ -11,7 +11,7 @@ from scipy.spatial import cKDTree
 
 from gcs.cli import main
 from gcs.config_files import ConfigError
-from gcs.planning import PlanningInput, PlanStatus, load_planner_config, make_planner
+from gcs.planning import PlanStatus, load_planner_config, make_planner
 from gcs.planning.astar import SearchGrid
 from gcs.planning.grid import PlanningGrid
 from gcs.planning.scenario_file import load_scenario
@@ -21,10 +21,10 @@ from gcs.virtual_world.primitives import Cylinders
 from gcs.virtual_world.sensor import RangeSensor, cast
 from gcs.virtual_world.world import World
 from gcs.virtual_world.world_file import load_world
+from tests.unit.planning_helpers import RADIUS_M, planning_inputs
 
 pytestmark = pytest.mark.unit
 
-RADIUS_M = 0.1
 SENSOR_RANGE_M = 3.0
 PILLAR_RADIUS_M = 0.3
 SENSED = {"map": "sensed", "sensing": {"max_range_m": SENSOR_RANGE_M}, "max_speed_m_s": 1.5}
@@ -38,20 +38,6 @@ def _pillar_world() -> World:
     return World(bounds=bounds, cylinders=pillar)
 
 
-def _inputs(t, position, goal, yaw=None):
-    position = np.atleast_2d(np.asarray(position, dtype=float))
-    n = position.shape[0]
-    return PlanningInput(
-        time_s=t,
-        position=position,
-        velocity=np.zeros((n, 3)),
-        yaw=np.zeros(n) if yaw is None else yaw,
-        goal=np.atleast_2d(np.asarray(goal, dtype=float)),
-        active=np.ones(n, dtype=bool),
-        radius=np.full(n, RADIUS_M),
-    )
-
-
 def _remaining(planner, agent, t):
     trajectory = planner.trajectory(agent)
     return trajectory.sample(np.arange(t, trajectory.end_time_s, 0.02))[0]
@@ -61,7 +47,7 @@ def test_unseen_obstacle_is_absent_then_sensed_and_cleared_by_the_inflation():
     world = _pillar_world()
     planner = make_planner("pipeline", world, SENSED, count=1)
     goal = [[8.0, 0.0, 1.5]]
-    update = planner.update(_inputs(0.0, [[-8.0, 0.0, 1.5]], goal))
+    update = planner.update(planning_inputs(0.0, [[-8.0, 0.0, 1.5]], goal))
     assert update.status[0] == PlanStatus.TRACKING
     sensed = planner.sensed
     assert sensed is not None and not np.any(sensed.occupied)  # 8 m away, the sensor reaches 3 m
@@ -75,7 +61,7 @@ def test_unseen_obstacle_is_absent_then_sensed_and_cleared_by_the_inflation():
         t = round(t + PLANNING_DT_S, 6)
         position = planner.sample(t).position
         flown.append(position[0])
-        update = planner.update(_inputs(t, position, goal))
+        update = planner.update(planning_inputs(t, position, goal))
         if np.any(sensed.occupied[0]):
             replanned_at = t
             break
@@ -95,7 +81,7 @@ def test_unseen_obstacle_is_absent_then_sensed_and_cleared_by_the_inflation():
         t = round(t + PLANNING_DT_S, 6)
         position = planner.sample(t).position
         flown.append(position[0])
-        update = planner.update(_inputs(t, position, goal))
+        update = planner.update(planning_inputs(t, position, goal))
         if update.status[0] == PlanStatus.REACHED:
             break
     assert update.status[0] == PlanStatus.REACHED
@@ -163,7 +149,7 @@ def test_incremental_grids_match_a_rebuild_from_the_maps(rng):
 def test_goal_inside_an_unsensed_obstacle_is_still_rejected():
     world = _pillar_world()
     planner = make_planner("pipeline", world, SENSED, count=1)
-    update = planner.update(_inputs(0.0, [[-8.0, 0.0, 1.5]], [[0.0, 0.0, 1.5]]))
+    update = planner.update(planning_inputs(0.0, [[-8.0, 0.0, 1.5]], [[0.0, 0.0, 1.5]]))
     assert update.status[0] == PlanStatus.REJECTED
     assert "inside an obstacle" in update.messages[0]
     assert not np.any(planner.sensed.occupied)
@@ -240,7 +226,7 @@ def test_the_server_planner_process_runs_the_sensed_map():
     maker = functools.partial(make_planner_by_name, "pipeline", "forest", SENSED, 2, 0)
     runner = ProcessPlannerRunner(maker, control_dt_s=0.04, horizon_s=1.0, update_budget_s=None)
     try:
-        inputs = _inputs(0.0, [[-9.0, -6.0, 1.5], [-9.0, 6.0, 1.5]], [[9.0, 6.0, 1.5], [9.0, -6.0, 1.5]])
+        inputs = planning_inputs(0.0, [[-9.0, -6.0, 1.5], [-9.0, 6.0, 1.5]], [[9.0, 6.0, 1.5], [9.0, -6.0, 1.5]])
         runner.submit(inputs)
         deadline = time.monotonic() + 60.0
         result = None
