@@ -8,6 +8,7 @@ from collections.abc import Callable
 from typing import Any
 
 import httpx
+import numpy as np
 
 TOKEN = "test-token"
 
@@ -28,6 +29,13 @@ def agents(http: httpx.Client) -> dict[int, dict[str, Any]]:
     response = http.get("/api/agents")
     response.raise_for_status()
     return {a["id"]: a for a in response.json()["agents"]}
+
+
+def arrival_errors_m(state: dict[int, dict[str, Any]]) -> dict[int, float]:
+    """Measured position to goal [m] of every agent with a goal."""
+    return {
+        i: float(np.linalg.norm(np.subtract(a["position_m"], a["goal_m"]))) for i, a in state.items() if a["goal_m"]
+    }
 
 
 def wait_for(

@@ -7,14 +7,13 @@ import random
 import socket
 import time
 
-import numpy as np
 import pytest
 
 from gcs.mavlink_link.protocol import MAV, new_codec, pack
 from gcs.runtime.physical import PhysicalAgents
 from gcs.runtime.settings import FlightConfig, ServerSettings, SwarmGroupConfig
 from gcs.server import BackgroundServer
-from tests.integration.server_helpers import TOKEN, agents, client, free_port, wait_for
+from tests.integration.server_helpers import TOKEN, agents, arrival_errors_m, client, free_port, wait_for
 
 pytestmark = pytest.mark.integration
 
@@ -69,13 +68,6 @@ def physical_of(server) -> PhysicalAgents:
 def ui_of(server):
     """The running OperatorUi (its render loop is the server's UI loop)."""
     return server.ctx.ui_loop.work.__self__
-
-
-def arrival_errors_m(state: dict) -> dict[int, float]:
-    """Measured position to goal [m] of every agent with a goal."""
-    return {
-        i: float(np.linalg.norm(np.subtract(a["position_m"], a["goal_m"]))) for i, a in state.items() if a["goal_m"]
-    }
 
 
 def arm_if_disarmed(http, ids) -> None:

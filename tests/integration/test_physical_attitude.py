@@ -6,13 +6,12 @@ from __future__ import annotations
 import os
 import time
 
-import numpy as np
 import pytest
 
 from gcs.control.groups import ControllerGroups
 from gcs.runtime.settings import FlightConfig, ServerSettings, SwarmGroupConfig
 from gcs.server import BackgroundServer
-from tests.integration.server_helpers import TOKEN, agents, client, wait_for
+from tests.integration.server_helpers import TOKEN, agents, arrival_errors_m, client, wait_for
 
 pytestmark = pytest.mark.integration
 
@@ -62,15 +61,15 @@ def test_attitude_setpoints_fly_arm_takeoff_goal_land(server) -> None:
         response = http.post("/api/swarm/goal", json={"position_m": goal, "spacing_m": 1.0})
         assert response.status_code == 200 and response.json()["ok"], response.text
         state = wait_for(http, lambda s: all(a["state"] == "hovering" for a in s.values()), 30, "goals reached")
-        errors = {i: float(np.linalg.norm(np.subtract(state[i]["position_m"], state[i]["goal_m"]))) for i in PHYSICAL}
+        errors = arrival_errors_m(state)
         print("arrival error when hovering [m]:", {i: round(e, 3) for i, e in errors.items()})
-        assert all(e < ARRIVAL_TOLERANCE_M for e in errors.values()), errors
+        assert set(errors) == set(PHYSICAL) and all(e < ARRIVAL_TOLERANCE_M for e in errors.values()), errors
         time.sleep(2.0)  # and they stay there: no growing oscillation
         state = agents(http)
-        errors = {i: float(np.linalg.norm(np.subtract(state[i]["position_m"], state[i]["goal_m"]))) for i in PHYSICAL}
+        errors = arrival_errors_m(state)
         speeds = {i: round(state[i]["speed_m_s"], 3) for i in PHYSICAL}
         print("arrival error 2 s later [m]:", {i: round(e, 3) for i, e in errors.items()}, "speed [m/s]:", speeds)
-        assert all(e < ARRIVAL_TOLERANCE_M for e in errors.values()), errors
+        assert set(errors) == set(PHYSICAL) and all(e < ARRIVAL_TOLERANCE_M for e in errors.values()), errors
         assert all(v < MAX_SPEED_AT_HOVER_M_S for v in speeds.values()), speeds
         assert http.post("/api/swarm/land").json()["ok"]
         wait_for(http, lambda s: all(a["state"] == "landed" for a in s.values()), 20, "all landed")
