@@ -33,13 +33,9 @@ class SensingConfig(ConfigPart):
 
     def range_sensor(self) -> RangeSensor:
         """The sensor's ray layout; ValueError for a depth camera with a field of view of 180 degrees or more."""
-        horizontal, vertical = math.radians(self.horizontal_fov_deg), math.radians(self.vertical_fov_deg)
-        if self.sensor == "lidar":
-            return RangeSensor.lidar(
-                self.horizontal_rays, self.vertical_rays,
-                horizontal_fov_rad=horizontal, vertical_fov_rad=vertical, max_range_m=self.max_range_m,
-            )  # fmt: skip
-        return RangeSensor.depth_camera(
+        layout = RangeSensor.lidar if self.sensor == "lidar" else RangeSensor.depth_camera
+        return layout(
             self.horizontal_rays, self.vertical_rays,
-            horizontal_fov_rad=horizontal, vertical_fov_rad=vertical, max_range_m=self.max_range_m,
+            horizontal_fov_rad=math.radians(self.horizontal_fov_deg),
+            vertical_fov_rad=math.radians(self.vertical_fov_deg), max_range_m=self.max_range_m,
         )  # fmt: skip
