@@ -129,23 +129,29 @@ def _percentiles(ms: np.ndarray) -> str:
     return f"p50 {np.percentile(ms, 50):.1f}, p95 {np.percentile(ms, 95):.1f}, max {ms.max():.1f} ms"
 
 
-def replan_times(world: World, count: int, repeats: int) -> bool:
+def crossing_scenario(name: str, count: int, planner_config: dict, duration_s: float) -> ScenarioFile:
+    """`count` agents in two columns at the west edge of the big forest, goals mirrored at the east edge."""
     rows = int(np.ceil(count / 2))
     y = np.linspace(-BIG_FOREST_SIDE_M / 2 + 1.5, BIG_FOREST_SIDE_M / 2 - 1.5, rows)
     starts = np.array([[x, yy, 1.5] for x in (-19.0, -17.5) for yy in y])[:count]
     goals = np.array([[x, yy, 1.5] for x in (19.0, 17.5) for yy in y[::-1]])[:count]
-    spec = ScenarioFile(
-        name=f"bench_replan_{count}",
+    config = {"max_speed_m_s": FOREST_SPEED_M_S, "heuristic_weight": BENCH_HEURISTIC_WEIGHT, **planner_config}
+    return ScenarioFile(
+        name=name,
         world="forest",
         count=count,
         starts=Placement(points_m=[tuple(p) for p in starts]),  # type: ignore[misc]
         goals=Placement(points_m=[tuple(p) for p in goals]),  # type: ignore[misc]
         planner="pipeline",
-        planner_config={"max_speed_m_s": FOREST_SPEED_M_S, "heuristic_weight": BENCH_HEURISTIC_WEIGHT},
+        planner_config=config,
         dynamics="point_mass",
-        duration_s=10.0,
+        duration_s=duration_s,
         stop_when_all_reached=False,
     )
+
+
+def replan_times(world: World, count: int, repeats: int) -> bool:
+    spec = crossing_scenario(f"bench_replan_{count}", count, {}, duration_s=10.0)
     wall, cpu = [], []
     for repeat in range(repeats):  # the scenario is deterministic: the same replans, timed again
         run = run_scenario(spec, world=world)
@@ -167,22 +173,7 @@ SENSED_AGENTS = 10
 
 def sensed_replan_times(world: World, count: int, repeats: int) -> bool:
     """Replan time per agent on sensed maps (target as for the known world) and the sensing cost per tick."""
-    rows = int(np.ceil(count / 2))
-    y = np.linspace(-BIG_FOREST_SIDE_M / 2 + 1.5, BIG_FOREST_SIDE_M / 2 - 1.5, rows)
-    starts = np.array([[x, yy, 1.5] for x in (-19.0, -17.5) for yy in y])[:count]
-    goals = np.array([[x, yy, 1.5] for x in (19.0, 17.5) for yy in y[::-1]])[:count]
-    spec = ScenarioFile(
-        name=f"bench_sensed_replan_{count}",
-        world="forest",
-        count=count,
-        starts=Placement(points_m=[tuple(p) for p in starts]),  # type: ignore[misc]
-        goals=Placement(points_m=[tuple(p) for p in goals]),  # type: ignore[misc]
-        planner="pipeline",
-        planner_config={"max_speed_m_s": FOREST_SPEED_M_S, "heuristic_weight": BENCH_HEURISTIC_WEIGHT, **SENSED_MAP},
-        dynamics="point_mass",
-        duration_s=20.0,
-        stop_when_all_reached=False,
-    )
+    spec = crossing_scenario(f"bench_sensed_replan_{count}", count, SENSED_MAP, duration_s=20.0)
     wall, cpu, sensing = [], [], []
     for repeat in range(repeats):
         run = run_scenario(spec, world=world)
