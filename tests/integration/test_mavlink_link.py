@@ -201,9 +201,7 @@ def test_unanswered_offboard_request_is_retried_until_accepted() -> None:
     try:
         emulator.set_uplink_down(0, True)  # the first request (and its command retries) gets no answer
         future = mavlink.start_offboard(1)
-        deadline = time.monotonic() + 3.0
-        while not any(e.kind == "offboard_retry" for e in events) and time.monotonic() < deadline:
-            time.sleep(0.02)
+        _wait_event(events, "offboard_retry", 3.0)
         retries = [e.detail for e in events if e.kind == "offboard_retry"]
         assert retries and "TIMEOUT (request 1/4)" in retries[0], retries
         emulator.set_uplink_down(0, False)
@@ -237,9 +235,7 @@ def test_an_estop_cancels_pending_offboard_requests() -> None:
     try:
         emulator.set_uplink_down(0, True)
         future = mavlink.start_offboard(1)
-        deadline = time.monotonic() + 3.0
-        while not any(e.kind == "offboard_retry" for e in events) and time.monotonic() < deadline:
-            time.sleep(0.02)
+        _wait_event(events, "offboard_retry", 3.0)
         emulator.set_uplink_down(0, False)
         mavlink.estop(1)
         result = future.result(3.0)
@@ -248,6 +244,13 @@ def test_an_estop_cancels_pending_offboard_requests() -> None:
     finally:
         emulator.close()
         mavlink.close()
+
+
+def _wait_event(events: list[LinkEvent], kind: str, timeout_s: float) -> None:
+    """Until a link event of `kind` arrives or `timeout_s` passes (the caller asserts what it needs)."""
+    deadline = time.monotonic() + timeout_s
+    while not any(e.kind == kind for e in events) and time.monotonic() < deadline:
+        time.sleep(0.02)
 
 
 def _wait_mode(mavlink: MavlinkLink, mode: object, timeout_s: float = 2.0) -> bool:
