@@ -301,7 +301,7 @@ class FlightManager:
         changed = watched & (report != self._autopilot_seen)
         self._autopilot_seen = np.where(watched, report, self._autopilot_seen).astype(np.int8)
         self.autopilot_in_charge &= report != Autopilot.FOLLOWING  # back in OFFBOARD: flown by the station again
-        flown = self.in_states(*_FLOWN_STATES)
+        flown = self.in_states(*AIRBORNE_STATES)
         on_ground = telemetry.on_ground
         land = changed & flown & ((report == Autopilot.LANDING) | ((report == Autopilot.HOLDING) & on_ground))
         hold = changed & flown & (report == Autopilot.HOLDING) & ~on_ground
@@ -323,7 +323,6 @@ class FlightManager:
         return fired
 
 
-_FLOWN_STATES = (FlightState.TAKING_OFF, FlightState.HOVERING, FlightState.MISSION, FlightState.LANDING)
 _VEHICLE_EVENTS = (Command.VEHICLE_HOLD, Command.VEHICLE_LAND, Command.VEHICLE_DISARMED)
 _TAKES_CONTROL_BACK = (
     Command.TAKEOFF, Command.LAND, Command.GOAL, Command.MANOEUVRE, Command.ESTOP, Command.DISARM, Command.ARM,

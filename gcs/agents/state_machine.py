@@ -102,13 +102,13 @@ _TRANSITIONS: dict[tuple[Command, FlightState], FlightState] = {
     (_C.GOAL_REACHED, _S.MISSION): _S.HOVERING,
     (_C.TOUCHDOWN, _S.LANDING): _S.LANDED,
     (_C.LINK_RESTORED, _S.LINK_LOST): _S.HOVERING,  # or DISARMED when on the ground
-    (_C.VEHICLE_DISARMED, _S.ARMED): _S.DISARMED,
-    (_C.VEHICLE_DISARMED, _S.LANDED): _S.DISARMED,
 }
-for _state in (_S.TAKING_OFF, _S.HOVERING, _S.MISSION, _S.LANDING):
+for _state in AIRBORNE_STATES:
     # A vehicle's own failsafe (PX4 offboard loss: AUTO.LOITER, then AUTO.LAND) is followed, not fought.
     _TRANSITIONS[(_C.VEHICLE_HOLD, _state)] = _S.HOVERING
     _TRANSITIONS[(_C.VEHICLE_LAND, _state)] = _S.LANDING
+for _state in MOTORS_IDLE_STATES:
+    _TRANSITIONS[(_C.VEHICLE_DISARMED, _state)] = _S.DISARMED
 for _state in FlightState:
     _TRANSITIONS[(_C.ESTOP, _state)] = _S.ESTOP
     if _state not in (_S.ESTOP, _S.LINK_LOST):
