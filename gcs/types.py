@@ -39,6 +39,16 @@ class QuadState:
     def count(self) -> int:
         return int(self.position.shape[0])
 
+    def rows(self, index: slice | np.ndarray) -> QuadState:
+        """The states of the agents selected by `index` (a slice, indices or a boolean mask)."""
+        return QuadState(
+            position=self.position[index],
+            velocity=self.velocity[index],
+            quaternion=self.quaternion[index],
+            body_rates=self.body_rates[index],
+            rotor_speeds=self.rotor_speeds[index],
+        )
+
     @staticmethod
     def at_rest(position: np.ndarray, yaw_rad: np.ndarray | float = 0.0) -> QuadState:
         """N motionless vehicles at `position` (N, 3) with heading `yaw_rad` (N,) or scalar."""

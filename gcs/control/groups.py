@@ -18,13 +18,6 @@ from gcs.control.base import Controller, ControllerConfig, broadcast_reference
 from gcs.types import AttitudeTarget, QuadState, TrajectorySample
 
 
-def _state_rows(state: QuadState, rows: slice) -> QuadState:
-    return QuadState(
-        state.position[rows], state.velocity[rows], state.quaternion[rows], state.body_rates[rows],
-        state.rotor_speeds[rows],
-    )  # fmt: skip
-
-
 class ControllerGroups(Controller):
     """Controllers for contiguous blocks of agents, seen as one.
 
@@ -56,7 +49,7 @@ class ControllerGroups(Controller):
         if state.count != self.count:
             raise ValueError(f"controller groups are for {self.count} agents, the state has {state.count}")
         reference = broadcast_reference(reference, self.count)
-        parts = [c.compute(_state_rows(state, rows), reference.rows(rows), dt) for rows, c in self.groups]
+        parts = [c.compute(state.rows(rows), reference.rows(rows), dt) for rows, c in self.groups]
         torques = [p.torque for p in parts]
         if any(t is None for t in torques) and not all(t is None for t in torques):
             raise ValueError("controller groups must all command body torques or none (one kind of controller)")

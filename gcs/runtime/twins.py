@@ -256,7 +256,7 @@ class TwinSet:
         rows = np.asarray(rows, dtype=int)
         if rows.size == 0:
             raise ValueError("fitted twins need at least one physical agent")
-        state = QuadState(**{name: getattr(fleet, name)[rows] for name in _STATE_FIELDS})
+        state = fleet.rows(rows)
         twins = ShadowTwins(
             FITTED, rows, [config] * rows.size, state, rate_hz=self.rate_hz, ground_z_m=self.ground_z_m,
             apply_effects=True, resync_interval_s=self.resync_interval_s,
@@ -291,7 +291,7 @@ def build_twins(
     rows = np.asarray(physical_rows, dtype=int)
     twins = None
     if nominal and rows.size:
-        rows_state = QuadState(**{name: getattr(state, name)[rows] for name in _STATE_FIELDS})
+        rows_state = state.rows(rows)
         twins = ShadowTwins(
             NOMINAL, rows, [configs[i] for i in rows], rows_state, rate_hz=rate_hz, ground_z_m=ground_z_m,
             apply_effects=False, resync_interval_s=resync_interval_s,
