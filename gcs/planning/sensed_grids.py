@@ -30,11 +30,11 @@ from dataclasses import replace
 import numpy as np
 from scipy.spatial import cKDTree
 
+from gcs.geometry import quat_from_yaw
 from gcs.planning.astar import SearchGrid, SearchWorkspace, move_masks_at
 from gcs.planning.grid import PlanningGrid
 from gcs.planning.pipeline_search import AgentSearch
 from gcs.virtual_world.local_map import LocalMaps, LogOddsParams
-from gcs.virtual_world.primitives import Boxes, Cylinders, Spheres
 from gcs.virtual_world.sensor import RangeSensor, Scan, cast
 from gcs.virtual_world.world import World
 
@@ -55,13 +55,6 @@ def inflation_stencil(inflation_m: float, resolution_m: float) -> np.ndarray:
     return offsets[np.einsum("sk,sk->s", gap, gap) < inflation_m**2]
 
 
-def yaw_quaternions(yaw_rad: np.ndarray) -> np.ndarray:
-    """Level attitudes wxyz (N, 4) of yaw angles (N,) [rad] (the sensor is held level, turned by yaw)."""
-    half = 0.5 * np.asarray(yaw_rad, dtype=float)
-    zeros = np.zeros_like(half)
-    return np.stack([np.cos(half), zeros, zeros, np.sin(half)], axis=-1)
-
-
 def within_reach(world: World, positions_m: np.ndarray, range_m: float) -> World:
     """The world with only the obstacles whose bounding box comes within `range_m` [m] of a position (N, 3).
 
@@ -78,14 +71,11 @@ def within_reach(world: World, positions_m: np.ndarray, range_m: float) -> World
         return world
     split = np.cumsum([world.cylinders.count, world.boxes.count])
     cylinders, boxes_kept, spheres = (np.flatnonzero(part) for part in np.split(near, split))
-    c, b, p = world.cylinders, world.boxes, world.spheres
     return replace(
         world,
-        cylinders=Cylinders(
-            c.center_xy_m[cylinders], c.radius_m[cylinders], c.z_min_m[cylinders], c.z_max_m[cylinders]
-        ),
-        boxes=Boxes(b.center_m[boxes_kept], b.half_size_m[boxes_kept], b.yaw_rad[boxes_kept]),
-        spheres=Spheres(p.center_m[spheres], p.radius_m[spheres]),
+        cylinders=world.cylinders.take(cylinders),
+        boxes=world.boxes.take(boxes_kept),
+        spheres=world.spheres.take(spheres),
     )
 
 
@@ -214,7 +204,7 @@ class SensedGrids:
         """
         nearby = within_reach(world, positions_m, self.sensor.max_range_m)
         scan = cast(
-            nearby, self.sensor, positions_m, yaw_quaternions(yaw_rad),
+            nearby, self.sensor, positions_m, quat_from_yaw(yaw_rad),
             range_noise_std_m=self.range_noise_std_m, rng=self.rng,
         )  # fmt: skip
         added, removed = self._integrate(scan)

@@ -11,11 +11,12 @@ from scipy.spatial import cKDTree
 
 from gcs.cli import main
 from gcs.config_files import ConfigError
+from gcs.geometry import quat_from_yaw
 from gcs.planning import PlanStatus, load_planner_config, make_planner
 from gcs.planning.astar import SearchGrid
 from gcs.planning.grid import PlanningGrid
 from gcs.planning.scenario_file import load_scenario
-from gcs.planning.sensed_grids import SensedGrids, yaw_quaternions
+from gcs.planning.sensed_grids import SensedGrids
 from gcs.virtual_world.geofence import AxisAlignedBox
 from gcs.virtual_world.primitives import Cylinders
 from gcs.virtual_world.sensor import RangeSensor, cast
@@ -174,7 +175,7 @@ def test_compiled_integration_matches_the_local_map_reference(rng):
         state = grids.rng.bit_generator.state
         grids.sense(world, position, yaw)
         grids.rng.bit_generator.state = state  # the same noise for the reference scan
-        scan = cast(world, grids.sensor, position, yaw_quaternions(yaw), range_noise_std_m=0.05, rng=grids.rng)
+        scan = cast(world, grids.sensor, position, quat_from_yaw(yaw), range_noise_std_m=0.05, rng=grids.rng)
         reference = reference.integrate(scan)
         np.testing.assert_array_equal(grids.log_odds, reference.log_odds)
         np.testing.assert_array_equal(grids.occupied, reference.log_odds > reference.params.occupied_log_odds)
