@@ -158,13 +158,14 @@ class SensedGrids:
         self._stencil = inflation_stencil(inflation_m, base.resolution_m)
         self.counts = np.zeros((count, *shape), dtype=np.int32)
         """(N, X, Y, Z): occupied voxels of the agent within the inflation of each cell."""
-        base_padded = np.pad(base.free, 1, constant_values=False)
-        self.padded_free = np.repeat(base_padded[None], count, axis=0)
+        # The obstacle-free grid and its move bits: where every agent's grid starts (and restarts on re-inflation).
+        self._base_padded = np.pad(base.free, 1, constant_values=False)
+        self._base_masks = SearchGrid(base.free, base.resolution_m)._mask
+        self.padded_free = np.repeat(self._base_padded[None], count, axis=0)
         """(N, X + 2, Y + 2, Z + 2): free cells of each agent's grid, with an occupied padding layer."""
-        base_search = SearchGrid(base.free, base.resolution_m)
-        self.masks = np.repeat(base_search._mask[None], count, axis=0)
+        self.masks = np.repeat(self._base_masks[None], count, axis=0)
         """(N, padded cells): A* move bits of each agent's grid, in step with `padded_free`."""
-        self._workspace = SearchWorkspace(base_padded.size)
+        self._workspace = SearchWorkspace(self._base_padded.size)
         self._one_component = np.ones(shape, dtype=np.int32)  # read only: every agent's grid shares it
         self.version = np.zeros(count, dtype=np.int64)
         """(N,): bumped whenever an agent's blocked cells change (cached searches are rebuilt)."""
@@ -184,8 +185,8 @@ class SensedGrids:
         self.inflation_m = inflation_m
         self._stencil = inflation_stencil(inflation_m, self.base.resolution_m)
         self.counts[:] = 0
-        self.padded_free[:] = np.pad(self.base.free, 1, constant_values=False)[None]
-        self.masks[:] = SearchGrid(self.base.free, self.base.resolution_m)._mask[None]
+        self.padded_free[:] = self._base_padded[None]
+        self.masks[:] = self._base_masks[None]
         touched = self._spread(np.flatnonzero(self.occupied), 1)
         self._refresh(np.unique(touched))
         self.version += 1
