@@ -128,8 +128,8 @@ class AgentSearch:
 
     def flat_of(self, cell: np.ndarray) -> int:
         """Flat padded index of one unpadded cell (3,) (as `blocked_cells` gives them)."""
-        sxy, sz = self.search_grid._strides
-        return int((cell[0] + 1) * sxy + (cell[1] + 1) * sz + cell[2] + 1)
+        i, j, k = (int(v) for v in cell)
+        return self.search_grid.flat((i, j, k))
 
     def _corridor(self, cells: np.ndarray, start_m: np.ndarray, goal_m: np.ndarray, blocked: np.ndarray) -> Corridor:
         """The corridor of an A* path, kept out of the `blocked` cells (other agents) as A* was.
