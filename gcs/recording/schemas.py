@@ -114,6 +114,11 @@ AXES: dict[str, int] = {"position": 3, "velocity": 3, "acceleration": 3, "quater
 """Trailing axis length of the (T, N, k) arrays of the binary channels (others are (T, N))."""
 
 
+def sample_fields(topic: str) -> tuple[str, ...]:
+    """The per-sample arrays of binary channel `topic`, in schema order: every numeric field but the times `t`."""
+    return tuple(name for name, kind, _ in BINARY[topic].fields if kind != "string" and name != "t")
+
+
 def _object(title: str, description: str, properties: dict[str, Any]) -> dict[str, Any]:
     return {
         "title": title,

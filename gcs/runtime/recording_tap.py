@@ -51,12 +51,8 @@ the control loop, and few wake-ups and calls (not one per message or sample)."""
 QUEUE_LIMIT_MESSAGES = 20_000
 """Writer backlog [messages] (~ 40 s at 100 Hz states + 50 Hz references and setpoints) before dropping."""
 _LABELS = np.array([state.label for state in FlightState], dtype=object)
-_SAMPLE_FIELDS: dict[str, tuple[str, ...]] = {
-    schemas.STATES: ("flight_states", "position", "velocity", "quaternion", "body_rates"),
-    schemas.REFERENCES: ("position", "velocity", "acceleration", "yaw"),
-    schemas.SETPOINTS: ("thrust", "quaternion", "acceleration"),
-}
-"""The arrays of one sample of each binary channel, in the order the loop thread hands them over."""
+_SAMPLE_FIELDS = {topic: schemas.sample_fields(topic) for topic in schemas.BINARY}
+"""The arrays of one sample of each binary channel, in the order the loop thread hands them over (schema order)."""
 
 
 def session_path(folder: str | Path, now: datetime.datetime | None = None) -> Path:
@@ -172,23 +168,24 @@ class SessionTap:
     def _backlog(self) -> int:
         return len(self._pending) + sum(len(queue) for queue in self._samples.values())
 
-    def _put(self, method: Callable[..., None], *args: Any) -> None:
-        # deque.append is atomic: callers on other threads (commands) need no lock either.
+    def _room(self) -> bool:
+        """Whether to take one more message: not after a write error; counted as dropped when the backlog is full."""
         if self.error:
-            return
+            return False
         if self._backlog() >= self._queue_limit:
             self.dropped += 1
-            return
-        self._pending.append((method, args))
+            return False
+        return True
+
+    def _put(self, method: Callable[..., None], *args: Any) -> None:
+        # deque.append is atomic: callers on other threads (commands) need no lock either.
+        if self._room():
+            self._pending.append((method, args))
 
     def _put_sample(self, topic: str, *values: Any) -> None:
         """One sample of a binary channel: its time and fresh arrays in `_SAMPLE_FIELDS[topic]` order."""
-        if self.error:
-            return
-        if self._backlog() >= self._queue_limit:
-            self.dropped += 1
-            return
-        self._samples[topic].append(values)
+        if self._room():
+            self._samples[topic].append(values)
 
     def start(self, station: Station, config: dict[str, Any]) -> None:
         """Record the config, the world and who the agents are (call once, before the loops run)."""
