@@ -23,7 +23,7 @@ TARGET_P99_JITTER_MS = 5.0
 
 
 def run_emulator(port: int, ready: mp.Queue, done: mp.Queue) -> None:
-    from gcs.mavlink_link.emulator import EmulatorConfig, VehicleEmulator
+    from gcs.px4_emulator.emulator import EmulatorConfig, VehicleEmulator
 
     config = EmulatorConfig(
         count=VEHICLES, base_port=port, shared_port=True, physics_rate_hz=250.0, control_rate_hz=50.0,

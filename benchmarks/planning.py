@@ -40,10 +40,10 @@ import time
 import numpy as np
 
 from gcs.config_files import load_yaml_model, resolve_config
+from gcs.headless.scenario import run_scenario
+from gcs.headless.scenario_file import Placement, ScenarioFile
+from gcs.headless.scenario_report import compute_metrics
 from gcs.planning import PlanningInput, make_planner
-from gcs.planning.scenario import run_scenario
-from gcs.planning.scenario_file import Placement, ScenarioFile
-from gcs.planning.scenario_report import compute_metrics
 from gcs.virtual_world.generators import generate_forest
 from gcs.virtual_world.geofence import AxisAlignedBox
 from gcs.virtual_world.world import World

@@ -29,10 +29,10 @@ from pathlib import Path
 import httpx
 import numpy as np
 
+from gcs.app.server import BackgroundServer
+from gcs.app.settings import RecordingConfig, ServerSettings, SwarmGroupConfig
 from gcs.recording.reader import read_session
 from gcs.recording.recorder import SessionRecorder
-from gcs.runtime.settings import RecordingConfig, ServerSettings, SwarmGroupConfig
-from gcs.server import BackgroundServer
 from gcs.types import AttitudeTarget, QuadState, TrajectorySample
 
 STATE_RATE_HZ = 100.0

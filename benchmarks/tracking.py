@@ -29,7 +29,7 @@ import numpy as np
 
 from gcs.control import load_controller_config, make_controller
 from gcs.control.references import Circle
-from gcs.headless import fly
+from gcs.headless.loop import fly
 from gcs.sim_agents import Simulator
 from gcs.types import QuadState
 from gcs.vehicle import VehicleConfig, load_vehicle

@@ -10,8 +10,8 @@ from pathlib import Path
 
 import httpx
 
-from gcs.runtime.settings import ServerSettings
-from gcs.server import BackgroundServer
+from gcs.app.server import BackgroundServer
+from gcs.app.settings import ServerSettings
 from tests.integration.browser_helpers import browser_page
 from tests.integration.server_helpers import free_port
 

@@ -13,7 +13,7 @@ wraps the ASGI app: uvicorn serves HTTP on its own loop, and
   the ASGI `receive` / `send` calls carried back to uvicorn's loop.
 
 So agent state still changes on one loop only, except for the e-stop, which the station
-makes safe from any thread (`gcs.runtime.station`).
+makes safe from any thread (`gcs.station.station`).
 """
 
 from __future__ import annotations

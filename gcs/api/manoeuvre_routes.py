@@ -14,9 +14,9 @@ from fastapi import APIRouter, Depends
 from pydantic import BaseModel, ConfigDict, Field
 
 from gcs.agents.state_machine import Command
-from gcs.runtime.commands import OperatorCommand
-from gcs.runtime.context import ServerContext
-from gcs.runtime.manoeuvres import FACTORIES, ManoeuvreRequest, manoeuvre_parameters
+from gcs.api.context import Context
+from gcs.station.commands import OperatorCommand
+from gcs.station.manoeuvres import FACTORIES, ManoeuvreRequest, manoeuvre_parameters
 
 ManoeuvreName = Literal["hover", "steps", "thrust_chirp", "attitude_chirp", "circle", "ground", "stacked"]
 Finite = Annotated[float, Field(allow_inf_nan=False)]
@@ -59,8 +59,8 @@ class ManoeuvresResponse(BaseModel):
 
 
 def build_manoeuvre_router(
-    context: Callable[..., Coroutine[Any, Any, ServerContext]], require_token: Callable[..., Coroutine[Any, Any, None]],
-    run: Callable[[ServerContext, OperatorCommand], Coroutine[Any, Any, Any]], errors: dict[int | str, dict[str, Any]],
+    context: Callable[..., Coroutine[Any, Any, Context]], require_token: Callable[..., Coroutine[Any, Any, None]],
+    run: Callable[[Context, OperatorCommand], Coroutine[Any, Any, Any]], errors: dict[int | str, dict[str, Any]],
 ) -> APIRouter:
     """The manoeuvre routes (included in the /api router); the callables are rest's dependencies and runner."""
     router = APIRouter(tags=["manoeuvres"])
@@ -68,7 +68,7 @@ def build_manoeuvre_router(
     ctx_dependency = Depends(context)
 
     @router.get("/manoeuvres")
-    async def list_manoeuvres(ctx: ServerContext = ctx_dependency) -> ManoeuvresResponse:
+    async def list_manoeuvres(ctx: Context = ctx_dependency) -> ManoeuvresResponse:
         """The manoeuvres the server can fly with their parameters, and those being flown."""
         available = [ManoeuvreInfo(name=name, params=_json_defaults(manoeuvre_parameters(name))) for name in FACTORIES]
         ids = ctx.station.registry.ids
@@ -80,12 +80,12 @@ def build_manoeuvre_router(
         return ManoeuvresResponse(available=available, active=active)
 
     @router.post("/agents/{agent_id}/manoeuvre", dependencies=control, responses=errors)
-    async def agent_manoeuvre(agent_id: int, body: ManoeuvreBody, ctx: ServerContext = ctx_dependency) -> Any:
+    async def agent_manoeuvre(agent_id: int, body: ManoeuvreBody, ctx: Context = ctx_dependency) -> Any:
         """Fly an identification manoeuvre on one hovering agent; it hovers again at the end."""
         return await run(ctx, _command(ctx, (agent_id,), body))
 
     @router.post("/swarm/manoeuvre", dependencies=control, responses=errors)
-    async def swarm_manoeuvre(body: SwarmManoeuvreBody, ctx: ServerContext = ctx_dependency) -> Any:
+    async def swarm_manoeuvre(body: SwarmManoeuvreBody, ctx: Context = ctx_dependency) -> Any:
         """Fly a manoeuvre on the selected hovering agents (each from its own hover point; stacked: a pair)."""
         agents = None if body.agents is None else tuple(body.agents)
         return await run(ctx, _command(ctx, agents, body))
@@ -93,7 +93,7 @@ def build_manoeuvre_router(
     return router
 
 
-def _command(ctx: ServerContext, agents: tuple[int, ...] | None, body: ManoeuvreBody) -> OperatorCommand:
+def _command(ctx: Context, agents: tuple[int, ...] | None, body: ManoeuvreBody) -> OperatorCommand:
     return OperatorCommand(
         Command.MANOEUVRE, agents, received_at_s=ctx.clock(), manoeuvre=ManoeuvreRequest(body.name, dict(body.params))
     )

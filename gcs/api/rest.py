@@ -24,6 +24,7 @@ from starlette.routing import Match, Route
 from starlette.types import Scope
 
 from gcs.agents.state_machine import Command
+from gcs.api.context import Context
 from gcs.api.manoeuvre_routes import build_manoeuvre_router
 from gcs.api.models import (
     AgentsResponse,
@@ -40,9 +41,8 @@ from gcs.api.models import (
     WorldResponse,
 )
 from gcs.api.twin_routes import build_twin_router
-from gcs.runtime.commands import CommandResult, OperatorCommand
-from gcs.runtime.context import ServerContext
-from gcs.runtime.snapshot import PLAN_LABELS, StationSnapshot, take_snapshot
+from gcs.station.commands import CommandResult, OperatorCommand
+from gcs.station.snapshot import PLAN_LABELS, StationSnapshot, take_snapshot
 
 _bearer = HTTPBearer(auto_error=False, description="the token printed by `gcs up`")
 _STATUS = {"unknown_agent": 404, "invalid_goal": 422, "illegal_transition": 409, "bad_request": 422}
@@ -63,20 +63,20 @@ FAST_LANE_ROUTES = ("agent_estop", "swarm_estop")
 """Names of the routes served without waiting for the server loop."""
 
 
-async def context(request: Request) -> ServerContext:
+async def context(request: Request) -> Context:
     # Dependencies are coroutines on purpose: FastAPI runs a plain `def` dependency in its thread pool,
     # and that hand-off (waiting for a worker and the GIL under load) dominated the e-stop latency.
-    ctx: ServerContext | None = getattr(request.app.state, "context", None)
+    ctx: Context | None = getattr(request.app.state, "context", None)
     if ctx is None:
         raise HTTPException(503, "the server is starting")
     return ctx
 
 
-Context = Annotated[ServerContext, Depends(context)]
+ContextDependency = Annotated[Context, Depends(context)]
 
 
 async def require_token(
-    ctx: Context, credentials: Annotated[HTTPAuthorizationCredentials | None, Depends(_bearer)]
+    ctx: ContextDependency, credentials: Annotated[HTTPAuthorizationCredentials | None, Depends(_bearer)]
 ) -> None:
     if credentials is None or not secrets.compare_digest(credentials.credentials.encode(), ctx.token.encode()):
         raise HTTPException(
@@ -91,7 +91,7 @@ def _point(values: object) -> tuple[float, float, float] | None:
     return None if math.isnan(x) else (x, y, z)
 
 
-def agent_status(ctx: ServerContext, snap: StationSnapshot, index: int) -> AgentStatus:
+def agent_status(ctx: Context, snap: StationSnapshot, index: int) -> AgentStatus:
     info = ctx.station.registry.agents[index]
     clearance = float(snap.obstacle_clearance_m[index])
     off_at = float(snap.motors_off_at_s[index])
@@ -143,7 +143,7 @@ def _respond(result: CommandResult) -> CommandResponse | JSONResponse:
     )
 
 
-async def _run(ctx: ServerContext, command: OperatorCommand) -> CommandResponse | JSONResponse:
+async def _run(ctx: Context, command: OperatorCommand) -> CommandResponse | JSONResponse:
     return _respond(await ctx.dispatcher.submit(command))
 
 
@@ -153,14 +153,14 @@ def build_router() -> APIRouter:
     control = [Depends(require_token)]
 
     @router.get("/agents", tags=["agents"])
-    async def list_agents(ctx: Context) -> AgentsResponse:
+    async def list_agents(ctx: ContextDependency) -> AgentsResponse:
         """Every agent and its state."""
         snap = take_snapshot(ctx.station)
         agents = [agent_status(ctx, snap, i) for i in range(ctx.station.registry.count)]
         return AgentsResponse(time_s=snap.time_s, server_time_s=ctx.clock(), agents=agents)
 
     @router.get("/agents/{agent_id}", tags=["agents"], responses={404: _ERRORS[404]})
-    async def get_agent(ctx: Context, agent_id: int) -> AgentStatus:
+    async def get_agent(ctx: ContextDependency, agent_id: int) -> AgentStatus:
         """One agent."""
         registry = ctx.station.registry
         if agent_id not in registry.ids:
@@ -178,7 +178,7 @@ def build_router() -> APIRouter:
         responses=_ERRORS,
         response_model=CommandResponse,
     )
-    async def agent_goal(ctx: Context, agent_id: int, body: GoalBody) -> CommandResponse | JSONResponse:
+    async def agent_goal(ctx: ContextDependency, agent_id: int, body: GoalBody) -> CommandResponse | JSONResponse:
         """Send one agent to a goal (it must be flying: hovering, on a mission or taking off)."""
         command = OperatorCommand(Command.GOAL, (agent_id,), body.position_m, received_at_s=ctx.clock())
         return await _run(ctx, command)
@@ -186,23 +186,23 @@ def build_router() -> APIRouter:
     @router.post(
         "/swarm/goal", tags=["swarm"], dependencies=control, responses=_ERRORS, response_model=CommandResponse
     )
-    async def swarm_goal(ctx: Context, body: SwarmGoalBody) -> CommandResponse | JSONResponse:
+    async def swarm_goal(ctx: ContextDependency, body: SwarmGoalBody) -> CommandResponse | JSONResponse:
         """Send the selected agents (or all) to a grid of goals centred at `position_m`."""
         agents = None if body.agents is None else tuple(body.agents)
         command = OperatorCommand(Command.GOAL, agents, body.position_m, body.spacing_m, received_at_s=ctx.clock())
         return await _run(ctx, command)
 
     @router.get("/world", tags=["world"])
-    async def world(ctx: Context) -> WorldResponse:
+    async def world(ctx: ContextDependency) -> WorldResponse:
         """Obstacles, bounds, geofence and start/goal regions of the virtual world."""
         return world_response(ctx)
 
     @router.get("/planner", tags=["settings"])
-    async def get_planner(ctx: Context) -> SelectionResponse:
+    async def get_planner(ctx: ContextDependency) -> SelectionResponse:
         return SelectionResponse(current=ctx.station.planner_name, available=ctx.planners())
 
     @router.put("/planner", tags=["settings"], dependencies=control, responses=_ERRORS)
-    async def put_planner(ctx: Context, body: NameBody) -> SelectionResponse:
+    async def put_planner(ctx: ContextDependency, body: NameBody) -> SelectionResponse:
         """Swap the planner; agents on a mission hold until the new one has planned."""
         try:
             await ctx.dispatcher.select_planner(body.name)
@@ -211,11 +211,11 @@ def build_router() -> APIRouter:
         return SelectionResponse(current=ctx.station.planner_name, available=ctx.planners())
 
     @router.get("/controller", tags=["settings"])
-    async def get_controller(ctx: Context) -> SelectionResponse:
+    async def get_controller(ctx: ContextDependency) -> SelectionResponse:
         return SelectionResponse(current=ctx.station.controller_name, available=ctx.controllers())
 
     @router.put("/controller", tags=["settings"], dependencies=control, responses=_ERRORS)
-    async def put_controller(ctx: Context, body: NameBody) -> SelectionResponse:
+    async def put_controller(ctx: ContextDependency, body: NameBody) -> SelectionResponse:
         """Swap the position controller."""
         try:
             await ctx.dispatcher.select_controller(body.name)
@@ -227,7 +227,7 @@ def build_router() -> APIRouter:
     router.include_router(build_manoeuvre_router(context, require_token, _run, _ERRORS))
 
     @router.get("/health", tags=["health"])
-    async def health(ctx: Context) -> dict:
+    async def health(ctx: ContextDependency) -> dict:
         """Loop rates (target and achieved), overruns, lateness, CPU use and counters."""
         return ctx.health()
 
@@ -235,7 +235,7 @@ def build_router() -> APIRouter:
 
 
 def _add_agent_action(router: APIRouter, action: str, command: Command, control: list) -> None:
-    async def agent_action(ctx: Context, agent_id: int) -> CommandResponse | JSONResponse:
+    async def agent_action(ctx: ContextDependency, agent_id: int) -> CommandResponse | JSONResponse:
         return await _run(ctx, OperatorCommand(command, (agent_id,), received_at_s=ctx.clock()))
 
     agent_action.__doc__ = f"{action.capitalize()} one agent."
@@ -246,7 +246,7 @@ def _add_agent_action(router: APIRouter, action: str, command: Command, control:
 
 
 def _add_swarm_action(router: APIRouter, action: str, command: Command, control: list) -> None:
-    async def swarm_action(ctx: Context, body: Selection | None = None) -> CommandResponse | JSONResponse:
+    async def swarm_action(ctx: ContextDependency, body: Selection | None = None) -> CommandResponse | JSONResponse:
         agents = None if body is None or body.agents is None else tuple(body.agents)
         return await _run(ctx, OperatorCommand(command, agents, received_at_s=ctx.clock()))
 
@@ -257,7 +257,7 @@ def _add_swarm_action(router: APIRouter, action: str, command: Command, control:
     )
 
 
-def world_response(ctx: ServerContext) -> WorldResponse:
+def world_response(ctx: Context) -> WorldResponse:
     world = ctx.station.world
     obstacles = []
     c = world.cylinders

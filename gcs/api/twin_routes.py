@@ -10,9 +10,9 @@ from __future__ import annotations
 from fastapi import APIRouter, Depends, HTTPException
 from pydantic import BaseModel, ConfigDict, Field
 
+from gcs.api.context import Context
 from gcs.config_files import ConfigError
-from gcs.runtime.context import ServerContext
-from gcs.runtime.twins import FITTED, TwinSet
+from gcs.observers.twins import FITTED, TwinSet
 from gcs.vehicle import load_vehicle
 
 Point = tuple[float, float, float]
@@ -49,9 +49,9 @@ class FittedTwinBody(BaseModel):
     agents: list[int] | None = Field(default=None, description="physical agent ids; null for every physical agent")
 
 
-def twins_response(ctx: ServerContext) -> TwinsResponse:
+def twins_response(ctx: Context) -> TwinsResponse:
     station = ctx.station
-    twins: TwinSet | None = ctx.assembly.twins
+    twins: TwinSet | None = ctx.twins
     sets = []
     position = station.telemetry.state.position
     for snap in twins.snapshots() if twins is not None else []:
@@ -84,14 +84,14 @@ def build_twin_router(context: object, require_token: object) -> APIRouter:
     ctx_dependency = Depends(context)  # type: ignore[arg-type]
 
     @router.get("")
-    async def get_twins(ctx: ServerContext = ctx_dependency) -> TwinsResponse:
+    async def get_twins(ctx: Context = ctx_dependency) -> TwinsResponse:
         """Every twin set (nominal, fitted) with the live gap of each physical agent to its twin."""
         return twins_response(ctx)
 
     @router.put("/fitted", dependencies=[Depends(require_token)])  # type: ignore[arg-type]
-    async def put_fitted(body: FittedTwinBody, ctx: ServerContext = ctx_dependency) -> TwinsResponse:
+    async def put_fitted(body: FittedTwinBody, ctx: Context = ctx_dependency) -> TwinsResponse:
         """Fly a twin vehicle config (from `gcs vehicle twin`) beside the selected physical agents."""
-        twins = ctx.assembly.twins
+        twins = ctx.twins
         if twins is None:
             raise HTTPException(422, "this server runs without shadow twins")
         registry = ctx.station.registry
@@ -110,10 +110,10 @@ def build_twin_router(context: object, require_token: object) -> APIRouter:
         return twins_response(ctx)
 
     @router.delete("/fitted", dependencies=[Depends(require_token)])  # type: ignore[arg-type]
-    async def delete_fitted(ctx: ServerContext = ctx_dependency) -> TwinsResponse:
+    async def delete_fitted(ctx: Context = ctx_dependency) -> TwinsResponse:
         """Stop flying the fitted twins."""
-        if ctx.assembly.twins is not None:
-            ctx.assembly.twins.drop(FITTED)
+        if ctx.twins is not None:
+            ctx.twins.drop(FITTED)
         return twins_response(ctx)
 
     return router

@@ -6,8 +6,8 @@ import argparse
 import json
 from pathlib import Path
 
+from gcs.app.rerun import compare, rerun_session
 from gcs.recording.session_metrics import comparison_table
-from gcs.runtime.rerun import compare, rerun_session
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

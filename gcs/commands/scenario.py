@@ -12,9 +12,9 @@ import json
 import sys
 from pathlib import Path
 
-from gcs.planning.scenario import run_scenario
-from gcs.planning.scenario_file import available_scenarios, load_scenario
-from gcs.planning.scenario_report import compute_metrics, write_report
+from gcs.headless.scenario import run_scenario
+from gcs.headless.scenario_file import available_scenarios, load_scenario
+from gcs.headless.scenario_report import compute_metrics, write_report
 
 DEFAULT_OUT_DIR = Path("runs/scenarios")
 _PROGRESS_EVERY_S = 10.0

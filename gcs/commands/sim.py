@@ -13,7 +13,7 @@ import numpy as np
 from gcs.config_files import available_configs
 from gcs.control import available_controllers, make_controller
 from gcs.control.references import available_references, make_reference
-from gcs.headless import FlightRecord, fly
+from gcs.headless.loop import FlightRecord, fly
 from gcs.sim_agents import Simulator
 from gcs.types import QuadState
 from gcs.vehicle import VehicleParams, load_vehicle

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import time
 
-from gcs.mavlink_link.emulator import EmulatorConfig, VehicleEmulator
+from gcs.px4_emulator.emulator import EmulatorConfig, VehicleEmulator
 
 _STATUS_PERIOD_S = 5.0
 

@@ -8,9 +8,9 @@ import contextlib
 import sys
 from typing import Any
 
-from gcs.runtime.context import ServerContext
-from gcs.runtime.physical import PhysicalAgents
-from gcs.runtime.settings import DEFAULT_SERVER_CONFIG, load_server_settings
+from gcs.app.context import ServerContext
+from gcs.app.settings import DEFAULT_SERVER_CONFIG, load_server_settings
+from gcs.physical.agents import PhysicalAgents
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -113,7 +113,7 @@ def _physical_summary(physical: PhysicalAgents) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    from gcs.server import serve  # heavy imports (viser, uvicorn) only for this command
+    from gcs.app.server import serve  # heavy imports (viser, uvicorn) only for this command
 
     settings = load_server_settings(args.config, **overrides_from(args))
     with contextlib.suppress(KeyboardInterrupt):

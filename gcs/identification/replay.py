@@ -18,7 +18,7 @@ import numpy as np
 from gcs.control.references.base import Reference
 from gcs.control.registry import make_controller
 from gcs.flightlog import FlightLog
-from gcs.headless import fly
+from gcs.headless.loop import fly
 from gcs.sim_agents import Simulator
 from gcs.types import QuadState, TrajectorySample
 from gcs.vehicle import VehicleConfig, VehicleParams

@@ -22,7 +22,7 @@ import numpy as np
 from gcs.control.registry import make_controller
 from gcs.flightlog import FlightLog
 from gcs.geometry import quat_multiply, quat_normalize
-from gcs.headless import fly
+from gcs.headless.loop import fly
 from gcs.identification.campaign import Campaign
 from gcs.identification.manoeuvres import Manoeuvre
 from gcs.sim2real.diagnose import Diagnosis, diagnose

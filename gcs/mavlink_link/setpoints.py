@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gcs.mavlink_link import frames
+from gcs import frames
 from gcs.mavlink_link.protocol import (
     ATTITUDE_IGNORE_BODY_RATES,
     AUTOPILOT_COMPONENT_ID,

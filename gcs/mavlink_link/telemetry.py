@@ -2,7 +2,7 @@
 
 `VehicleTelemetry` is the mutable record the link updates from its reader threads (under
 the link's lock); `VehicleSnapshot` is the frozen copy handed out. All frame conversion
-goes through `gcs.mavlink_link.frames`.
+goes through `gcs.frames`.
 """
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from gcs.mavlink_link import frames
+from gcs import frames
 from gcs.mavlink_link.protocol import MAV, Px4Mode, mode_from_custom
 
 STATUS_TEXT_HISTORY = 20

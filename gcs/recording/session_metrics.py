@@ -1,7 +1,7 @@
 """Per-agent metrics of a flown session (recorded or re-run), the same as `gcs scenario` reports.
 
 Pure: positions (T, N, 3) at times (T,), each agent's goal and the time it was given, the
-collision radii and the world. Metric names match `gcs.planning.scenario_report`.
+collision radii and the world. Metric names match `gcs.headless.scenario_report`.
 """
 
 from __future__ import annotations

@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 
 from gcs.flightlog import FlightLog, FlightLogError, UnanalysableFlightError
-from gcs.mavlink_link.frames import frd_to_flu, ned_to_enu, quat_ned_frd_to_enu_flu, yaw_ned_to_enu
+from gcs.frames import frd_to_flu, ned_to_enu, quat_ned_frd_to_enu_flu, yaw_ned_to_enu
 from gcs.types import GRAVITY_M_S2
 
 _MICROSECONDS = 1e-6

@@ -12,8 +12,8 @@ from collections import deque
 import numpy as np
 import viser
 
-from gcs.runtime.context import ServerContext
-from gcs.runtime.snapshot import take_snapshot
+from gcs.api.context import Context
+from gcs.station.snapshot import take_snapshot
 from gcs.ui.manoeuvre_view import ManoeuvrePanel
 from gcs.ui.panel import ControlPanel
 from gcs.ui.scene import SceneView
@@ -53,7 +53,7 @@ class OperatorUi:
         port: preferred port.
     """
 
-    def __init__(self, ctx: ServerContext, *, host: str, port: int) -> None:
+    def __init__(self, ctx: Context, *, host: str, port: int) -> None:
         self.ctx = ctx
         station = ctx.station
         self.server = viser.ViserServer(host=host, port=port, label="gcs operator", verbose=False)
@@ -78,7 +78,7 @@ class OperatorUi:
             station.ground_z_m + station.flight.settings.takeoff_height_m,
         )
         self.manoeuvres = ManoeuvrePanel(self.server.gui, ctx.dispatcher, ctx.clock, self.panel.selected_ids)
-        twins = ctx.assembly.twins
+        twins = ctx.twins
         self.ghosts = TwinGhosts(self.server.scene)
         self.twin_panel = TwinPanel(self.server.gui, station.registry, twins.resync_interval_s if twins else None)
         self.server.scene.on_click()(self._on_click)
@@ -103,7 +103,7 @@ class OperatorUi:
         snap = take_snapshot(station)
         with self.server.atomic():
             self.scene.update(snap, labels=self._tick % LABELS_EVERY_TICKS == 0)
-            twins = self.ctx.assembly.twins.snapshots() if self.ctx.assembly.twins is not None else []
+            twins = self.ctx.twins.snapshots() if self.ctx.twins is not None else []
             self.ghosts.update(twins)
             if self._tick % PANEL_EVERY_TICKS == 0:
                 self.panel.update(snap)

@@ -15,8 +15,8 @@ from typing import Any
 import viser
 
 from gcs.agents.state_machine import Command
-from gcs.runtime.commands import CommandDispatcher, CommandResult, OperatorCommand
-from gcs.runtime.manoeuvres import FACTORIES, ManoeuvreRequest
+from gcs.station.commands import CommandDispatcher, CommandResult, OperatorCommand
+from gcs.station.manoeuvres import FACTORIES, ManoeuvreRequest
 
 DEFAULT_MANOEUVRE = "circle"
 DEFAULT_PARAMS = {"circle": '{"speed_m_s": 1.0, "radius_m": 0.8, "laps": 2}'}

@@ -18,8 +18,8 @@ import viser
 
 from gcs.agents.registry import AgentRegistry
 from gcs.agents.state_machine import Command
-from gcs.runtime.commands import CommandDispatcher, CommandResult, OperatorCommand
-from gcs.runtime.snapshot import StationSnapshot
+from gcs.station.commands import CommandDispatcher, CommandResult, OperatorCommand
+from gcs.station.snapshot import StationSnapshot
 
 ALL = "All agents"
 PHYSICAL = "Physical agents"

@@ -12,7 +12,7 @@ import numpy as np
 import viser
 
 from gcs.agents.registry import AgentRegistry
-from gcs.runtime.snapshot import StationSnapshot
+from gcs.station.snapshot import StationSnapshot
 from gcs.ui import meshes
 from gcs.virtual_world.world import World
 

@@ -14,7 +14,7 @@ import numpy as np
 import viser
 
 from gcs.agents.registry import AgentRegistry
-from gcs.runtime.twins import FITTED, NOMINAL, TwinSnapshot
+from gcs.observers.twins import FITTED, NOMINAL, TwinSnapshot
 from gcs.ui import meshes
 
 GHOST_RGB = {NOMINAL: (160, 160, 160), FITTED: (60, 200, 110)}

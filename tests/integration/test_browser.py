@@ -7,8 +7,8 @@ import time
 
 import pytest
 
-from gcs.runtime.settings import ServerSettings
-from gcs.server import BackgroundServer
+from gcs.app.server import BackgroundServer
+from gcs.app.settings import ServerSettings
 from tests.integration.browser_helpers import ARTIFACTS, browser_page, chromium_available
 from tests.integration.server_helpers import TOKEN, agents, client, free_port, wait_for
 

@@ -19,11 +19,11 @@ import httpx
 import pytest
 
 from gcs.agents.state_machine import Command
+from gcs.app.server import BackgroundServer
+from gcs.app.settings import RecordingConfig, ServerSettings, SwarmGroupConfig
 from gcs.recording import schemas
 from gcs.recording.reader import read_session
-from gcs.runtime.commands import OperatorCommand
-from gcs.runtime.settings import RecordingConfig, ServerSettings, SwarmGroupConfig
-from gcs.server import BackgroundServer
+from gcs.station.commands import OperatorCommand
 from tests.integration.server_helpers import TOKEN, agents, client, free_port, wait_for
 
 pytestmark = pytest.mark.integration

@@ -10,8 +10,8 @@ import time
 
 import pytest
 
-from gcs.runtime.settings import RecordingConfig, ServerSettings, SwarmGroupConfig
-from gcs.server import BackgroundServer
+from gcs.app.server import BackgroundServer
+from gcs.app.settings import RecordingConfig, ServerSettings, SwarmGroupConfig
 from tests.integration.server_helpers import agents, client, wait_for
 
 pytestmark = pytest.mark.integration

@@ -9,8 +9,8 @@ import pytest
 
 from gcs.agents.backend import MotorMode
 from gcs.mavlink_link.backend import MavlinkBackend
-from gcs.mavlink_link.emulator import EmulatorConfig, VehicleEmulator
 from gcs.mavlink_link.link import LinkConfig, MavlinkLink
+from gcs.px4_emulator.emulator import EmulatorConfig, VehicleEmulator
 from gcs.types import AttitudeTarget, TrajectorySample
 
 pytestmark = pytest.mark.integration

@@ -9,9 +9,9 @@ import time
 import numpy as np
 import pytest
 
-from gcs.mavlink_link.emulator import EmulatorConfig, VehicleEmulator
 from gcs.mavlink_link.link import LinkConfig, LinkEvent, MavlinkLink
 from gcs.mavlink_link.protocol import AUTO_LAND, AUTO_LOITER, MAV, OFFBOARD, new_codec, pack
+from gcs.px4_emulator.emulator import EmulatorConfig, VehicleEmulator
 
 pytestmark = pytest.mark.integration
 SYSTEM_IDS = (1, 2, 3)

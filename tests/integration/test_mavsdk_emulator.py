@@ -7,7 +7,7 @@ import socket
 
 import pytest
 
-from gcs.mavlink_link.emulator import EmulatorConfig, VehicleEmulator
+from gcs.px4_emulator.emulator import EmulatorConfig, VehicleEmulator
 
 pytestmark = pytest.mark.integration
 TOLERANCE_M = 0.15

@@ -8,8 +8,8 @@ import time
 import httpx
 import pytest
 
-from gcs.runtime.settings import ServerSettings, SwarmGroupConfig
-from gcs.server import BackgroundServer
+from gcs.app.server import BackgroundServer
+from gcs.app.settings import ServerSettings, SwarmGroupConfig
 from tests.integration.server_helpers import TOKEN, agents, client, free_port, wait_for
 
 pytestmark = pytest.mark.integration

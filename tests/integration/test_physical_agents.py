@@ -9,10 +9,10 @@ import time
 
 import pytest
 
+from gcs.app.server import BackgroundServer
+from gcs.app.settings import FlightConfig, ServerSettings, SwarmGroupConfig
 from gcs.mavlink_link.protocol import MAV, new_codec, pack
-from gcs.runtime.physical import PhysicalAgents
-from gcs.runtime.settings import FlightConfig, ServerSettings, SwarmGroupConfig
-from gcs.server import BackgroundServer
+from gcs.physical.agents import PhysicalAgents
 from tests.integration.server_helpers import TOKEN, agents, arrival_errors_m, client, free_port, wait_for
 
 pytestmark = pytest.mark.integration

@@ -8,9 +8,9 @@ import time
 
 import pytest
 
+from gcs.app.server import BackgroundServer
+from gcs.app.settings import FlightConfig, ServerSettings, SwarmGroupConfig
 from gcs.control.groups import ControllerGroups
-from gcs.runtime.settings import FlightConfig, ServerSettings, SwarmGroupConfig
-from gcs.server import BackgroundServer
 from tests.integration.server_helpers import TOKEN, agents, arrival_errors_m, client, wait_for
 
 pytestmark = pytest.mark.integration

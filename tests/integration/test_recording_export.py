@@ -9,7 +9,7 @@ from gcs.cli import main
 from gcs.control import make_controller
 from gcs.control.references import make_reference
 from gcs.flightlog import read_flight_log
-from gcs.headless import fly
+from gcs.headless.loop import fly
 from gcs.recording.recorder import POSITION_DECIMALS, SessionRecorder
 from gcs.sim_agents import Simulator
 from gcs.types import AttitudeTarget, QuadState, TrajectorySample

@@ -13,10 +13,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from gcs.app.server import BackgroundServer
+from gcs.app.settings import RecordingConfig, ServerSettings, SwarmGroupConfig
 from gcs.recording import schemas
 from gcs.recording.reader import read_session
-from gcs.runtime.settings import RecordingConfig, ServerSettings, SwarmGroupConfig
-from gcs.server import BackgroundServer
 from tests.integration.server_helpers import TOKEN, client, wait_for
 
 pytestmark = pytest.mark.integration

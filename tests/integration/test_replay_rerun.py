@@ -10,11 +10,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from gcs.app.rerun import TimedCommand, compare, fly, recorded_commands, rerun_session
+from gcs.app.settings import ServerSettings, SwarmGroupConfig
 from gcs.recording.reader import read_session
 from gcs.recording.session_metrics import METRIC_NAMES
 from gcs.recording.timeline import load_timeline
-from gcs.runtime.rerun import TimedCommand, compare, fly, recorded_commands, rerun_session
-from gcs.runtime.settings import ServerSettings, SwarmGroupConfig
 from tests.integration.browser_helpers import ARTIFACTS, browser_page, chromium_available
 from tests.integration.server_helpers import free_port
 

@@ -11,7 +11,7 @@ import pytest
 
 from gcs.control import available_controllers, load_controller_config, make_controller
 from gcs.control.references import Hover
-from gcs.headless import fly
+from gcs.headless.loop import fly
 from gcs.sim_agents import Simulator
 from gcs.types import QuadState
 from gcs.vehicle import EffectsConfig, VehicleConfig, WindEffect, load_vehicle

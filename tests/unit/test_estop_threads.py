@@ -11,9 +11,9 @@ import pytest
 
 from gcs.agents.simulated import SimulatedBackend
 from gcs.agents.state_machine import Command, FlightState
-from gcs.runtime.assembly import build
-from gcs.runtime.commands import CommandDispatcher, CommandResult, OperatorCommand
-from gcs.runtime.settings import ServerSettings, SwarmGroupConfig
+from gcs.app.assembly import build
+from gcs.app.settings import ServerSettings, SwarmGroupConfig
+from gcs.station.commands import CommandDispatcher, CommandResult, OperatorCommand
 
 pytestmark = pytest.mark.unit
 

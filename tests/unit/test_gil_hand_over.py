@@ -1,4 +1,4 @@
-"""GIL hand-over points of the server loop (gcs.runtime.gil): when they pause, the scheduler, a real waiter."""
+"""GIL hand-over points of the server loop (gcs.station.gil): when they pause, the scheduler, a real waiter."""
 
 from __future__ import annotations
 
@@ -10,11 +10,11 @@ import numpy as np
 import pytest
 
 from gcs.agents.state_machine import Command
-from gcs.runtime.assembly import build
-from gcs.runtime.commands import OperatorCommand
-from gcs.runtime.gil import GilHandOver
-from gcs.runtime.scheduler import HAND_OVER_STEPS
-from gcs.runtime.settings import ServerSettings, SwarmGroupConfig
+from gcs.app.assembly import build
+from gcs.app.settings import ServerSettings, SwarmGroupConfig
+from gcs.station.commands import OperatorCommand
+from gcs.station.gil import GilHandOver
+from gcs.station.scheduler import HAND_OVER_STEPS
 
 pytestmark = pytest.mark.unit
 

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from gcs.control import make_controller
-from gcs.headless import fly
+from gcs.headless.loop import fly
 from gcs.identification.campaign import Campaign
 from gcs.identification.manoeuvres import (
     Manoeuvre,

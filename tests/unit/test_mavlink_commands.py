@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from gcs.mavlink_link.commands import RESULT_TIMEOUT, CommandTracker
-from gcs.mavlink_link.emulator_vehicle import PhysicsView, Px4Behaviour
 from gcs.mavlink_link.protocol import MAV, OFFBOARD
+from gcs.px4_emulator.vehicle import PhysicsView, Px4Behaviour
 
 pytestmark = pytest.mark.unit
 

@@ -10,8 +10,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
+from gcs import frames as f
 from gcs import geometry as g
-from gcs.mavlink_link import frames as f
 
 pytestmark = pytest.mark.unit
 

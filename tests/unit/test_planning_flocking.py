@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from gcs.headless.scenario import run_scenario
+from gcs.headless.scenario_file import load_scenario
 from gcs.planning import PlanningInput, make_planner
 from gcs.planning.olfati_saber import FlockingLaw, bump, bump_derivative
-from gcs.planning.scenario import run_scenario
-from gcs.planning.scenario_file import load_scenario
 from gcs.virtual_world.world_file import load_world
 
 pytestmark = pytest.mark.unit

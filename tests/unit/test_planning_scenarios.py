@@ -9,9 +9,9 @@ import pytest
 
 from gcs.cli import main
 from gcs.config_files import ConfigError
-from gcs.planning.scenario import run_scenario
-from gcs.planning.scenario_file import available_scenarios, load_scenario
-from gcs.planning.scenario_report import compute_metrics
+from gcs.headless.scenario import run_scenario
+from gcs.headless.scenario_file import available_scenarios, load_scenario
+from gcs.headless.scenario_report import compute_metrics
 
 pytestmark = pytest.mark.unit
 

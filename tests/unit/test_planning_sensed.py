@@ -12,10 +12,10 @@ from scipy.spatial import cKDTree
 from gcs.cli import main
 from gcs.config_files import ConfigError
 from gcs.geometry import quat_from_yaw
+from gcs.headless.scenario_file import load_scenario
 from gcs.planning import PlanStatus, load_planner_config, make_planner
 from gcs.planning.astar import SearchGrid
 from gcs.planning.grid import PlanningGrid
-from gcs.planning.scenario_file import load_scenario
 from gcs.planning.sensed_grids import SensedGrids
 from gcs.virtual_world.geofence import AxisAlignedBox
 from gcs.virtual_world.primitives import Cylinders
@@ -221,8 +221,8 @@ def test_the_server_planner_process_runs_the_sensed_map():
     import functools
     import time
 
-    from gcs.runtime.assembly import make_planner_by_name
-    from gcs.runtime.planner_runner import ProcessPlannerRunner
+    from gcs.app.assembly import make_planner_by_name
+    from gcs.station.planner_runner import ProcessPlannerRunner
 
     maker = functools.partial(make_planner_by_name, "pipeline", "forest", SENSED, 2, 0)
     runner = ProcessPlannerRunner(maker, control_dt_s=0.04, horizon_s=1.0, update_budget_s=None)

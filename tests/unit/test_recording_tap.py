@@ -10,13 +10,13 @@ import numpy as np
 import pytest
 
 from gcs.agents.state_machine import Command
+from gcs.app.assembly import build
+from gcs.app.settings import ServerSettings, SwarmGroupConfig
+from gcs.observers.recording_tap import SessionTap, session_path
 from gcs.recording import schemas
 from gcs.recording.reader import read_session
 from gcs.recording.recorder import SessionRecorder
-from gcs.runtime.assembly import build
-from gcs.runtime.commands import CommandDispatcher, OperatorCommand
-from gcs.runtime.recording_tap import SessionTap, session_path
-from gcs.runtime.settings import ServerSettings, SwarmGroupConfig
+from gcs.station.commands import CommandDispatcher, OperatorCommand
 
 pytestmark = pytest.mark.unit
 

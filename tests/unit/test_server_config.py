@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import pytest
 
+from gcs.app.settings import ServerSettings, load_server_settings
 from gcs.cli import build_parser
 from gcs.commands.up import overrides_from
 from gcs.config_files import ConfigError
-from gcs.runtime.settings import ServerSettings, load_server_settings
 
 pytestmark = pytest.mark.unit
 

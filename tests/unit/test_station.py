@@ -7,11 +7,11 @@ import pytest
 
 from gcs.agents.backend import MotorMode
 from gcs.agents.state_machine import Command, FlightState
-from gcs.runtime.assembly import build, start_positions
-from gcs.runtime.commands import OperatorCommand
-from gcs.runtime.safety import formation, goal_rejection
-from gcs.runtime.scheduler import FixedRateScheduler
-from gcs.runtime.settings import ServerSettings, SwarmGroupConfig
+from gcs.app.assembly import build, start_positions
+from gcs.app.settings import ServerSettings, SwarmGroupConfig
+from gcs.station.commands import OperatorCommand
+from gcs.station.safety import formation, goal_rejection
+from gcs.station.scheduler import FixedRateScheduler
 from gcs.virtual_world.world_file import load_world
 
 pytestmark = pytest.mark.unit

@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 from gcs.agents.state_machine import Command, FlightState
-from gcs.runtime.assembly import build
-from gcs.runtime.commands import OperatorCommand
-from gcs.runtime.manoeuvres import FACTORIES, ManoeuvreRequest, manoeuvre_parameters
-from gcs.runtime.settings import ServerSettings, SwarmGroupConfig
+from gcs.app.assembly import build
+from gcs.app.settings import ServerSettings, SwarmGroupConfig
+from gcs.station.commands import OperatorCommand
+from gcs.station.manoeuvres import FACTORIES, ManoeuvreRequest, manoeuvre_parameters
 
 pytestmark = pytest.mark.unit
 

@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 from gcs.agents.state_machine import Command
-from gcs.runtime.assembly import build
-from gcs.runtime.commands import OperatorCommand
-from gcs.runtime.settings import ServerSettings, SwarmGroupConfig, TwinConfig
-from gcs.runtime.twins import FITTED, NOMINAL
+from gcs.app.assembly import build
+from gcs.app.settings import ServerSettings, SwarmGroupConfig, TwinConfig
+from gcs.observers.twins import FITTED, NOMINAL
+from gcs.station.commands import OperatorCommand
 from gcs.vehicle import load_vehicle
 
 pytestmark = pytest.mark.unit

@@ -15,15 +15,15 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from gcs.mavlink_link.backend import MavlinkBackend
-from gcs.mavlink_link.emulator import EmulatorConfig
 from gcs.mavlink_link.link import LinkConfig, MavlinkLink
 from gcs.mavlink_link.setpoints import ThrustScale
 from gcs.mocap.base import MocapSource
 from gcs.mocap.motioncapture_backend import MotionCaptureSource
 from gcs.mocap.udp_stream import UdpPoseSource
-from gcs.runtime.emulated_rig import EmulatedRig
-from gcs.runtime.physical_backend import PhysicalBackend
-from gcs.runtime.physical_settings import AUTO_URL, PhysicalAgentConfig, PhysicalSettings
+from gcs.physical.backend import PhysicalBackend
+from gcs.physical.emulated_rig import EmulatedRig
+from gcs.physical.settings import AUTO_URL, PhysicalAgentConfig, PhysicalSettings
+from gcs.px4_emulator.emulator import EmulatorConfig
 
 logger = logging.getLogger(__name__)
 

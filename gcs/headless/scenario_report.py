@@ -16,8 +16,8 @@ from typing import Any
 
 import numpy as np
 
+from gcs.headless.scenario import ScenarioRun
 from gcs.planning.base import PlanStatus
-from gcs.planning.scenario import ScenarioRun
 
 
 def _rising_edges(flags: np.ndarray) -> np.ndarray:

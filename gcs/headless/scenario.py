@@ -5,7 +5,7 @@ controller runs at `control_hz` (50 Hz) on `planner.sample(t)` with its command 
 between, and the planner's `update` runs at `planning_hz` (10 Hz). No wall clock drives
 the loop (it runs as fast as it computes); the wall time of each planner update is
 measured for the metrics. Pure with respect to files: `run_scenario` returns a
-`ScenarioRun`; `gcs.planning.scenario_report` turns it into the metrics JSON and the PNG.
+`ScenarioRun`; `gcs.headless.scenario_report` turns it into the metrics JSON and the PNG.
 """
 
 from __future__ import annotations
@@ -18,9 +18,9 @@ import numpy as np
 
 from gcs.control.registry import make_controller
 from gcs.geometry import yaw_from_quat
+from gcs.headless.scenario_file import PointMassSpec, ScenarioFile
 from gcs.planning.base import PlanningInput, PlanStatus
 from gcs.planning.registry import make_planner
-from gcs.planning.scenario_file import PointMassSpec, ScenarioFile
 from gcs.sim_agents.simulator import Simulator
 from gcs.types import QuadState, TrajectorySample
 from gcs.vehicle import load_vehicle

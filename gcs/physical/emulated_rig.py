@@ -1,7 +1,7 @@
 """The emulated "physical" rig of the demo: PX4-compatible vehicles plus a mocap system watching them.
 
 `gcs up` starts it for the physical agents, by default as a child process
-(`python -m gcs.runtime.emulated_rig CONFIG_JSON`): its physics, PX4 behaviour and mocap
+(`python -m gcs.physical.emulated_rig CONFIG_JSON`): its physics, PX4 behaviour and mocap
 run on their own CPU and GIL, and talk to the server only over loopback UDP, as real
 drones and a real mocap system would. `in_process` runs the same parts as threads of the
 server (quicker to debug). Faults for tests and demos (radio link drop, uplink drop, mocap dropout) go
@@ -22,8 +22,8 @@ from typing import Any
 
 import numpy as np
 
-from gcs.mavlink_link.emulator import EmulatorConfig, VehicleEmulator
 from gcs.mocap.emulator import MocapEmulator, MocapEmulatorConfig
+from gcs.px4_emulator.emulator import EmulatorConfig, VehicleEmulator
 
 READY_PREFIX = "rig ready "
 
@@ -109,7 +109,7 @@ class EmulatedRig:
             "rigid_bodies": list(rigid_bodies),
         }
         self.process = subprocess.Popen(
-            [sys.executable, "-m", "gcs.runtime.emulated_rig", json.dumps(config)],
+            [sys.executable, "-m", "gcs.physical.emulated_rig", json.dumps(config)],
             stdin=subprocess.PIPE,
             stdout=subprocess.DEVNULL,
             text=True,

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 from typing import Literal, Protocol
 
 from gcs.agents.state_machine import Command
-from gcs.runtime.manoeuvres import ManoeuvreRequest
+from gcs.station.manoeuvres import ManoeuvreRequest
 
 ErrorKind = Literal["unknown_agent", "invalid_goal", "illegal_transition", "bad_request"]
 CommandSource = Literal["rest", "ui", "cli", "test", "benchmark"]

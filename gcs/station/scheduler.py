@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from gcs.runtime.gil import GilHandOver
+from gcs.station.gil import GilHandOver
 
 Clock = Callable[[], float]
 """Monotonic time source [s]."""
@@ -93,7 +93,7 @@ class FixedRateScheduler:
         max_catch_up_s: longest backlog [s] run to catch up before re-anchoring.
         hand_over: called after every control and planning tick and between physics batches of at
             most `HAND_OVER_STEPS` steps, so that other threads get the GIL within a stretch of loop
-            work (`gcs.runtime.gil`); None: physics in batches up to the next tick, no hand-over.
+            work (`gcs.station.gil`); None: physics in batches up to the next tick, no hand-over.
     """
 
     def __init__(

@@ -32,10 +32,10 @@ from gcs.agents.state_machine import Command, FlightState
 from gcs.control.base import Controller
 from gcs.geometry import yaw_from_quat
 from gcs.planning.base import PlanningInput, PlanStatus, PlanUpdate
-from gcs.runtime.commands import AgentOutcome, CommandResult, ErrorKind, OperatorCommand
-from gcs.runtime.manoeuvres import ManoeuvreRunner, build_manoeuvre
-from gcs.runtime.planner_runner import PlannerRunner
-from gcs.runtime.safety import CollisionReport, check_collisions, formation, goal_rejection
+from gcs.station.commands import AgentOutcome, CommandResult, ErrorKind, OperatorCommand
+from gcs.station.manoeuvres import ManoeuvreRunner, build_manoeuvre
+from gcs.station.planner_runner import PlannerRunner
+from gcs.station.safety import CollisionReport, check_collisions, formation, goal_rejection
 from gcs.types import AttitudeTarget, TrajectorySample
 from gcs.virtual_world.world import World
 
@@ -69,7 +69,7 @@ class StationEvent:
 
 
 class StationTap(Protocol):
-    """Something that watches the ticks without changing anything (`gcs.runtime.recording_tap.SessionTap`)."""
+    """Something that watches the ticks without changing anything (`gcs.observers.recording_tap.SessionTap`)."""
 
     def after_physics(self, station: Station) -> None: ...
 

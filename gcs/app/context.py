@@ -1,4 +1,4 @@
-"""What the adapters (REST, UI) share at run time: the station, the command path, the loops' health."""
+"""`ServerContext`: the running server's parts, as the operator interfaces see them (`gcs.api.context.Context`)."""
 
 from __future__ import annotations
 
@@ -9,11 +9,12 @@ from typing import Any
 
 import numpy as np
 
+from gcs.app.assembly import Assembly, available_planners
 from gcs.control.registry import available_controllers
-from gcs.runtime.assembly import Assembly, available_planners
-from gcs.runtime.commands import CommandDispatcher
-from gcs.runtime.scheduler import CpuMeter, PeriodicLoop
-from gcs.runtime.station import Station
+from gcs.observers.twins import TwinSet
+from gcs.station.commands import CommandDispatcher
+from gcs.station.scheduler import CpuMeter, PeriodicLoop
+from gcs.station.station import Station
 
 
 @dataclass
@@ -44,6 +45,10 @@ class ServerContext:
     @property
     def station(self) -> Station:
         return self.assembly.station
+
+    @property
+    def twins(self) -> TwinSet | None:
+        return self.assembly.twins
 
     def planners(self) -> list[str]:
         return available_planners()

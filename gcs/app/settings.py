@@ -9,7 +9,8 @@ from pydantic import Field, model_validator
 
 from gcs.agents.registry import AgentKind
 from gcs.config_files import load_yaml_model, resolve_config
-from gcs.runtime.physical_settings import PhysicalSettings
+from gcs.observers.recording_tap import RecordingConfig
+from gcs.physical.settings import PhysicalSettings
 from gcs.vehicle import StrictModel
 
 SERVER_CONFIG_KIND = "server"
@@ -67,7 +68,7 @@ class FlightConfig(StrictModel):
 
 
 class TwinConfig(StrictModel):
-    """Live shadow twins of the physical agents (gcs.runtime.twins)."""
+    """Live shadow twins of the physical agents (gcs.observers.twins)."""
 
     nominal: bool = True
     """Fly a nominal twin (the agent's vehicle config, effects off) beside every physical agent."""
@@ -76,20 +77,6 @@ class TwinConfig(StrictModel):
     prediction error (the gap tool's horizon); None: only on the ground (the gap then drifts)."""
     fitted_vehicle: str | None = None
     """A twin vehicle config (from `gcs vehicle twin`, name or path) flown beside every physical agent."""
-
-
-class RecordingConfig(StrictModel):
-    """Session recording (gcs.recording): one MCAP file per `gcs up`, flushed at least every second."""
-
-    enabled: bool = True
-    folder: str = "sessions"
-    """Folder of the session files `<UTC timestamp>.mcap` (relative to the working directory)."""
-    path: str | None = None
-    """An explicit file instead of a new one in `folder`."""
-    state_rate_hz: PositiveFloat = 100.0
-    """Highest rate of the recorded agent states [Hz] (the physics rate decimated)."""
-    flush_interval_s: PositiveFloat = 0.5
-    """Longest time between flushes [s]: about what a crash can lose (half the 1 s the design allows)."""
 
 
 class ServerSettings(StrictModel):

@@ -11,9 +11,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gcs.mavlink_link import frames
-from gcs.mavlink_link.emulator_vehicle import Px4Behaviour
+from gcs import frames
 from gcs.mavlink_link.protocol import MAV
+from gcs.px4_emulator.vehicle import Px4Behaviour
 
 EARTH_RADIUS_M = 6_378_137.0
 ORIGIN_LAT_DEG = 1.2966

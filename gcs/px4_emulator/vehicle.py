@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from gcs.mavlink_link import frames
+from gcs import frames
 from gcs.mavlink_link.protocol import (
     ATTITUDE_IGNORE_ATTITUDE,
     ATTITUDE_IGNORE_BODY_RATES,

@@ -31,13 +31,13 @@ from fastapi import FastAPI
 
 from gcs.api import rest
 from gcs.api.fast_lane import FastLaneApp
-from gcs.runtime.assembly import build
-from gcs.runtime.commands import CommandDispatcher
-from gcs.runtime.context import ServerContext
-from gcs.runtime.gil import GilHandOver
-from gcs.runtime.recording_tap import start_recording
-from gcs.runtime.scheduler import PeriodicLoop
-from gcs.runtime.settings import ServerSettings
+from gcs.app.assembly import build
+from gcs.app.context import ServerContext
+from gcs.app.settings import ServerSettings
+from gcs.observers.recording_tap import start_recording
+from gcs.station.commands import CommandDispatcher
+from gcs.station.gil import GilHandOver
+from gcs.station.scheduler import PeriodicLoop
 
 logger = logging.getLogger(__name__)
 
@@ -63,7 +63,7 @@ def create_app(
 
     @contextlib.asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
-        # Hand-over points in the loop: a thread waiting for the GIL (the e-stop lane) gets it (gcs.runtime.gil).
+        # Hand-over points in the loop: a thread waiting for the GIL (the e-stop lane) gets it (gcs.station.gil).
         assembly = build(settings, clock, planner_process=True, hand_over=GilHandOver())
         station = assembly.station
         if assembly.physical is not None:  # MAVLink link, mocap and the emulated rig; waits for every vehicle
@@ -81,7 +81,11 @@ def create_app(
         dispatcher = CommandDispatcher(station, clock)
         dispatcher.bind(asyncio.get_running_loop())
         ctx = ServerContext(assembly, dispatcher, settings.token or secrets.token_hex(16), clock)
-        tap = start_recording(settings, station, dispatcher) if settings.recording.enabled else None
+        tap = (
+            start_recording(settings.recording, settings.model_dump(mode="json"), station, dispatcher)
+            if settings.recording.enabled
+            else None
+        )
         if tap is not None:
             ctx.recording_health = tap.health
             ctx.urls["recording"] = str(tap.path)

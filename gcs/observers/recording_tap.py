@@ -22,23 +22,23 @@ import time
 from collections import deque
 from collections.abc import Callable
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Annotated, Any
 
 import numpy as np
 import yaml
+from pydantic import Field
 
 from gcs.agents.state_machine import FlightState
 from gcs.config_files import resolve_config
 from gcs.recording import schemas
 from gcs.recording.recorder import SessionRecorder, scene_entities
-from gcs.vehicle import load_vehicle
+from gcs.vehicle import StrictModel, load_vehicle
 from gcs.virtual_world.world_file import WORLD_CONFIG_KIND
 
 if TYPE_CHECKING:
     from gcs.agents.backend import Fleet
-    from gcs.runtime.commands import CommandDispatcher, CommandResult, OperatorCommand
-    from gcs.runtime.settings import ServerSettings
-    from gcs.runtime.station import Station
+    from gcs.station.commands import CommandDispatcher, CommandResult, OperatorCommand
+    from gcs.station.station import Station
 
 logger = logging.getLogger(__name__)
 
@@ -77,7 +77,7 @@ def world_content(world_name: str) -> dict[str, Any]:
 
 
 def command_payload(command: OperatorCommand) -> dict[str, Any]:
-    """An `OperatorCommand` as JSON data (the inverse is `gcs.runtime.rerun.command_from_payload`)."""
+    """An `OperatorCommand` as JSON data (the inverse is `gcs.app.rerun.command_from_payload`)."""
     return {
         "command": command.command.label,
         "agent_ids": None if command.agent_ids is None else list(command.agent_ids),
@@ -329,13 +329,28 @@ class SessionTap:
                 self.writer_cpu_s += time.thread_time() - started
 
 
-def start_recording(settings: ServerSettings, station: Station, dispatcher: CommandDispatcher) -> SessionTap:
-    """Open the session file of `settings.recording`, record the start, and hook the tap into the loops."""
-    config = settings.recording
+class RecordingConfig(StrictModel):
+    """Session recording (gcs.recording): one MCAP file per `gcs up`, flushed at least every second."""
+
+    enabled: bool = True
+    folder: str = "sessions"
+    """Folder of the session files `<UTC timestamp>.mcap` (relative to the working directory)."""
+    path: str | None = None
+    """An explicit file instead of a new one in `folder`."""
+    state_rate_hz: Annotated[float, Field(gt=0.0, allow_inf_nan=False)] = 100.0
+    """Highest rate of the recorded agent states [Hz] (the physics rate decimated)."""
+    flush_interval_s: Annotated[float, Field(gt=0.0, allow_inf_nan=False)] = 0.5
+    """Longest time between flushes [s]: about what a crash can lose (half the 1 s the design allows)."""
+
+
+def start_recording(
+    config: RecordingConfig, settings_json: dict[str, Any], station: Station, dispatcher: CommandDispatcher
+) -> SessionTap:
+    """Open the session file of `config`, record the start (with the server's settings), hook the tap into the loops."""
     path = Path(config.path) if config.path else session_path(config.folder)
     recorder = SessionRecorder(path, flush_interval_s=config.flush_interval_s)
     tap = SessionTap(recorder, state_rate_hz=config.state_rate_hz)
-    tap.start(station, settings.model_dump(mode="json"))
+    tap.start(station, settings_json)
     steps = round(1.0 / (config.state_rate_hz * station.physics_dt))
     station.tap_every_steps = max(1, steps)
     station.taps.append(tap)

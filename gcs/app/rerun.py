@@ -15,15 +15,15 @@ from typing import Any
 import numpy as np
 
 from gcs.agents.state_machine import Command
+from gcs.app.assembly import Assembly, build
+from gcs.app.settings import ServerSettings
+from gcs.observers.recording_tap import SessionTap, command_payload, result_payload
 from gcs.recording import schemas
 from gcs.recording.reader import RecordingError, SessionData, read_session
 from gcs.recording.recorder import SessionRecorder
 from gcs.recording.session_metrics import FlownTrack, goals_from_commands, track_metrics
-from gcs.runtime.assembly import Assembly, build
-from gcs.runtime.commands import OperatorCommand
-from gcs.runtime.recording_tap import SessionTap, command_payload, result_payload
-from gcs.runtime.settings import ServerSettings
-from gcs.runtime.station import Station
+from gcs.station.commands import OperatorCommand
+from gcs.station.station import Station
 
 
 @dataclass(frozen=True)
@@ -40,7 +40,7 @@ def recorded_commands(data: SessionData) -> list[TimedCommand]:
 
 
 def command_from_payload(payload: dict[str, Any], source: str = "test") -> OperatorCommand:
-    """The inverse of `gcs.runtime.recording_tap.command_payload` (ValueError for what cannot be re-sent)."""
+    """The inverse of `gcs.observers.recording_tap.command_payload` (ValueError for what cannot be re-sent)."""
     name = str(payload.get("command", ""))
     try:
         command = Command[name.upper()]

@@ -9,7 +9,7 @@ import numpy as np
 from gcs.agents.state_machine import FlightState
 from gcs.geometry import yaw_from_quat
 from gcs.planning.base import PlanStatus
-from gcs.runtime.station import Station
+from gcs.station.station import Station
 
 STATE_LABELS = tuple(state.label for state in FlightState)
 PLAN_LABELS = {int(status): status.name.lower() for status in PlanStatus}

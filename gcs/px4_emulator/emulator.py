@@ -28,8 +28,9 @@ from pydantic import Field
 from gcs.control.base import attitude_target_from_acceleration
 from gcs.geometry import quat_from_yaw, yaw_from_quat
 from gcs.mavlink_link.connection import ConnectionStats, FrameDecoder
-from gcs.mavlink_link.emulator_control import Px4PositionGains, position_control
-from gcs.mavlink_link.emulator_telemetry import (
+from gcs.mavlink_link.protocol import AUTOPILOT_COMPONENT_ID, MAV, new_codec, pack
+from gcs.px4_emulator.control import Px4PositionGains, position_control
+from gcs.px4_emulator.telemetry import (
     STREAM_PERIODS_S,
     BodyState,
     autopilot_version,
@@ -37,8 +38,7 @@ from gcs.mavlink_link.emulator_telemetry import (
     param_value,
     stream_message,
 )
-from gcs.mavlink_link.emulator_vehicle import FlightIntent, PhysicsView, Px4Behaviour
-from gcs.mavlink_link.protocol import AUTOPILOT_COMPONENT_ID, MAV, new_codec, pack
+from gcs.px4_emulator.vehicle import FlightIntent, PhysicsView, Px4Behaviour
 from gcs.sim_agents import InnerLoopState, Simulator, inner_loop_step
 from gcs.types import AttitudeTarget, QuadState, TrajectorySample
 from gcs.vehicle import StrictModel, load_vehicle

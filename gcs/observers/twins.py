@@ -30,7 +30,7 @@ from gcs.types import AttitudeTarget, QuadState, TrajectorySample
 from gcs.vehicle import VehicleConfig
 
 if TYPE_CHECKING:
-    from gcs.runtime.station import Station
+    from gcs.station.station import Station
 
 NOMINAL = "nominal"
 FITTED = "fitted"

@@ -1,6 +1,6 @@
 """Build a station from settings: world, agents and their backends, planner, controller, scheduler.
 
-Nothing here starts threads or sockets; `gcs.server` adds the REST API, the UI and the loop.
+Nothing here starts threads or sockets; `gcs.app.server` adds the REST API, the UI and the loop.
 """
 
 from __future__ import annotations
@@ -19,20 +19,20 @@ from gcs.agents.backend import AgentBackend, Fleet
 from gcs.agents.flight import FlightSettings
 from gcs.agents.registry import AgentInfo, AgentRegistry
 from gcs.agents.simulated import SimulatedBackend
+from gcs.app.settings import ServerSettings
 from gcs.control.base import Controller
 from gcs.control.groups import ControllerGroups
 from gcs.control.registry import make_controller
 from gcs.mavlink_link.setpoints import ThrustScale
+from gcs.observers.twins import TwinSet, build_twins
+from gcs.physical.agents import PhysicalAgents, build_physical
 from gcs.planning.base import Planner
-from gcs.runtime.direct_planner import DIRECT_PLANNER_NAME, DirectFallbackPlanner
-from gcs.runtime.gil import GilHandOver
-from gcs.runtime.physical import PhysicalAgents, build_physical
-from gcs.runtime.planner_runner import InlinePlannerRunner, PlannerRunner, ProcessPlannerRunner
-from gcs.runtime.scheduler import FixedRateScheduler
-from gcs.runtime.settings import ServerSettings
-from gcs.runtime.station import Station
-from gcs.runtime.twins import TwinSet, build_twins
+from gcs.planning.direct import DIRECT_PLANNER_NAME, DirectFallbackPlanner
 from gcs.sim_agents import Simulator
+from gcs.station.gil import GilHandOver
+from gcs.station.planner_runner import InlinePlannerRunner, PlannerRunner, ProcessPlannerRunner
+from gcs.station.scheduler import FixedRateScheduler
+from gcs.station.station import Station
 from gcs.types import QuadState
 from gcs.vehicle import VehicleConfig, VehicleParams, load_vehicle
 from gcs.virtual_world.world import World

@@ -1,0 +1,6 @@
+"""A PX4-compatible vehicle emulator over MAVLink, for tests, demos and `gcs sitl`.
+
+Hardware that cannot exist here stands behind the same MAVLink interface a real PX4 offers:
+emulator.py (the UDP vehicles and their threads), vehicle.py (flight modes, arming, failsafes),
+control.py (command handling), telemetry.py (the messages it streams).
+"""
