@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from gcs.agents.state_machine import Command
-from gcs.app.assembly import Assembly, build
+from gcs.app.assembly import build
 from gcs.app.settings import ServerSettings
 from gcs.observers.recording_tap import SessionTap, command_payload, result_payload
 from gcs.recording import schemas
@@ -94,19 +94,19 @@ def fly(
         record_to: also record the run as a session file.
     """
     steps = {"now": 0}
-    assembly: Assembly = build(settings, clock=lambda: steps["now"] * (1.0 / settings.rates.physics_hz))
-    station, scheduler = assembly.station, assembly.scheduler
-    tap = None
-    if record_to is not None:
-        tap = SessionTap(SessionRecorder(record_to), state_rate_hz=settings.recording.state_rate_hz)
-        tap.start(station, settings.model_dump(mode="json"))
-        station.tap_every_steps = max(1, round(settings.rates.physics_hz / settings.recording.state_rate_hz))
-        station.taps.append(tap)
-    track = _Track()
-    station.taps.append(track)
     executed: list[tuple[float, dict[str, Any], dict[str, Any]]] = []
     skipped: list[str] = []
-    try:
+    track = _Track()
+    with build(settings, clock=lambda: steps["now"] * (1.0 / settings.rates.physics_hz)) as assembly:
+        station, scheduler = assembly.station, assembly.scheduler
+        tap = None
+        if record_to is not None:
+            tap = SessionTap(SessionRecorder(record_to), state_rate_hz=settings.recording.state_rate_hz)
+            assembly.on_close(tap.close)
+            tap.start(station, settings.model_dump(mode="json"))
+            station.tap_every_steps = max(1, round(settings.rates.physics_hz / settings.recording.state_rate_hz))
+            station.taps.append(tap)
+        station.taps.append(track)
         station.control(0.0)  # as the server does before its clock starts
         track.t.clear()
         track.position.clear()
@@ -119,11 +119,6 @@ def fly(
         end = round(duration_s / scheduler.dt)
         if end > scheduler.steps:
             scheduler.run_steps(end - scheduler.steps)
-    finally:
-        station.close()
-        station.fleet.close()
-        if tap is not None:
-            tap.close()
     ids = [str(i) for i in station.registry.ids]
     goal, given = goals_from_commands([(t, {"command": c, "result": r}) for t, c, r in executed], ids)
     flown = FlownTrack(np.array(track.t), np.array(track.position), goal, given, station.registry.radius_m.copy())

@@ -31,7 +31,7 @@ from fastapi import FastAPI
 
 from gcs.api import rest
 from gcs.api.fast_lane import FastLaneApp
-from gcs.app.assembly import build
+from gcs.app.assembly import Assembly, build
 from gcs.app.context import ServerContext
 from gcs.app.settings import ServerSettings
 from gcs.observers.recording_tap import start_recording
@@ -64,63 +64,26 @@ def create_app(
     @contextlib.asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         # Hand-over points in the loop: a thread waiting for the GIL (the e-stop lane) gets it (gcs.station.gil).
-        assembly = build(settings, clock, planner_process=True, hand_over=GilHandOver())
-        station = assembly.station
-        if assembly.physical is not None:  # MAVLink link, mocap and the emulated rig; waits for every vehicle
-            try:
-                await asyncio.to_thread(assembly.physical.start)
-            except BaseException:
-                station.close()
-                station.fleet.close()
-                raise
-        station.control(0.0)  # warm up the first (allocating) calls before the clock starts
-        # Move everything built so far out of the collector's reach: a full collection of the start-up heap
-        # (numba, scipy, the world) paused the loop for ~40 ms, twice the e-stop budget.
-        gc.collect()
-        gc.freeze()
-        dispatcher = CommandDispatcher(station, clock)
-        dispatcher.bind(asyncio.get_running_loop())
-        ctx = ServerContext(assembly, dispatcher, settings.token or secrets.token_hex(16), clock)
-        tap = (
-            start_recording(settings.recording, settings.model_dump(mode="json"), station, dispatcher)
-            if settings.recording.enabled
-            else None
-        )
-        if tap is not None:
-            ctx.recording_health = tap.health
-            ctx.urls["recording"] = str(tap.path)
-        if rest_url is not None:
-            ctx.urls.update(rest=f"{rest_url}/api", docs=f"{rest_url}/docs")
-        ui = None
-        if settings.ui:
-            from gcs.ui.app import OperatorUi  # viser only when the UI is wanted
-
-            ui = OperatorUi(ctx, host=settings.host, port=settings.viser_port)
-            ctx.ui_loop = PeriodicLoop("ui", settings.rates.ui_hz, ui.render, clock)
-            ctx.urls["ui"] = ui.url
-        app.state.context = ctx
-        stop = asyncio.Event()
-        try:
-            async with asyncio.TaskGroup() as group:
-                tasks = [group.create_task(_guarded(ctx, "loops", assembly.scheduler.run(stop)), name="loops")]
-                if ctx.ui_loop is not None:
-                    tasks.append(group.create_task(_guarded(ctx, "ui", ctx.ui_loop.run(stop)), name="ui"))
+        # The assembly releases in reverse order: the e-stop first, then the UI, the recording, the
+        # planner process and the backends' links (also when start-up fails half way).
+        with build(settings, clock, planner_process=True, hand_over=GilHandOver()) as assembly:
+            await assembly.start()  # MAVLink link, mocap and the emulated rig; waits for every vehicle
+            assembly.station.control(0.0)  # warm up the first (allocating) calls before the clock starts
+            # Move everything built so far out of the collector's reach: a full collection of the start-up heap
+            # (numba, scipy, the world) paused the loop for ~40 ms, twice the e-stop budget.
+            gc.collect()
+            gc.freeze()
+            ctx = open_context(assembly, clock, rest_url)
+            app.state.context = ctx
+            assembly.on_close(lambda: setattr(app.state, "context", None))
+            open_recording(ctx)
+            open_ui(ctx, clock)
+            assembly.on_close(assembly.station.estop_all)  # leave nothing spinning
+            async with run_loops(ctx) as tasks:
                 app.state.tasks = tasks  # keep references (STYLE 10)
                 if on_ready is not None:
                     on_ready(ctx)
-                try:
-                    yield
-                finally:
-                    stop.set()
-        finally:
-            station.estop_all()  # leave nothing spinning
-            station.close()
-            if ui is not None:
-                ui.stop()
-            station.fleet.close()
-            if tap is not None:
-                tap.close()
-            app.state.context = None
+                yield
 
     app = FastAPI(
         title="gcs operator API",
@@ -134,6 +97,54 @@ def create_app(
     app.state.context = None
     rest.install(app)
     return app
+
+
+def open_context(assembly: Assembly, clock: Callable[[], float], rest_url: str | None) -> ServerContext:
+    """The running server's context: the command path bound to this loop, the token and the URLs."""
+    dispatcher = CommandDispatcher(assembly.station, clock)
+    dispatcher.bind(asyncio.get_running_loop())
+    ctx = ServerContext(assembly, dispatcher, assembly.settings.token or secrets.token_hex(16), clock)
+    if rest_url is not None:
+        ctx.urls.update(rest=f"{rest_url}/api", docs=f"{rest_url}/docs")
+    return ctx
+
+
+def open_recording(ctx: ServerContext) -> None:
+    """Record the session (when enabled); the assembly closes the file."""
+    settings = ctx.assembly.settings
+    if not settings.recording.enabled:
+        return
+    tap = start_recording(settings.recording, settings.model_dump(mode="json"), ctx.station, ctx.dispatcher)
+    ctx.assembly.on_close(tap.close)
+    ctx.recording_health = tap.health
+    ctx.urls["recording"] = str(tap.path)
+
+
+def open_ui(ctx: ServerContext, clock: Callable[[], float]) -> None:
+    """Serve the viser UI and make its render loop (when enabled); the assembly stops it."""
+    settings = ctx.assembly.settings
+    if not settings.ui:
+        return
+    from gcs.ui.app import OperatorUi  # viser only when the UI is wanted
+
+    ui = OperatorUi(ctx, host=settings.host, port=settings.viser_port)
+    ctx.assembly.on_close(ui.stop)
+    ctx.ui_loop = PeriodicLoop("ui", settings.rates.ui_hz, ui.render, clock)
+    ctx.urls["ui"] = ui.url
+
+
+@contextlib.asynccontextmanager
+async def run_loops(ctx: ServerContext) -> AsyncIterator[list[asyncio.Task[None]]]:
+    """Run the scheduler's loops (and the UI loop) in a TaskGroup until the body returns."""
+    stop = asyncio.Event()
+    async with asyncio.TaskGroup() as group:
+        tasks = [group.create_task(_guarded(ctx, "loops", ctx.assembly.scheduler.run(stop)), name="loops")]
+        if ctx.ui_loop is not None:
+            tasks.append(group.create_task(_guarded(ctx, "ui", ctx.ui_loop.run(stop)), name="ui"))
+        try:
+            yield tasks
+        finally:
+            stop.set()
 
 
 async def _guarded(ctx: ServerContext, name: str, work: Coroutine[Any, Any, None]) -> None:
