@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import math
 import secrets
-from collections.abc import Callable
+from collections.abc import Awaitable, Callable
 from typing import Annotated, Any
 
 from fastapi import APIRouter, Depends, FastAPI, HTTPException, Request
@@ -151,7 +151,39 @@ def build_router() -> APIRouter:
     """All routes under /api."""
     router = APIRouter(prefix="/api")
     control = [Depends(require_token)]
+    _add_agent_routes(router)
+    for action, command in ACTIONS.items():
+        _add_agent_action(router, action, command, control)
+        _add_swarm_action(router, action, command, control)
+    _add_goal_routes(router, control)
 
+    @router.get("/world", tags=["world"])
+    async def world(ctx: ContextDependency) -> WorldResponse:
+        """Obstacles, bounds, geofence and start/goal regions of the virtual world."""
+        return world_response(ctx)
+
+    _add_selection_routes(
+        router, "planner", "Swap the planner; agents on a mission hold until the new one has planned.", control,
+        current=lambda ctx: ctx.station.planner_name, available=lambda ctx: ctx.planners(),
+        select=lambda ctx, name: ctx.dispatcher.select_planner(name),
+    )
+    _add_selection_routes(
+        router, "controller", "Swap the position controller.", control,
+        current=lambda ctx: ctx.station.controller_name, available=lambda ctx: ctx.controllers(),
+        select=lambda ctx, name: ctx.dispatcher.select_controller(name),
+    )
+    router.include_router(build_twin_router(context, require_token))
+    router.include_router(build_manoeuvre_router(context, require_token, _run, _ERRORS))
+
+    @router.get("/health", tags=["health"])
+    async def health(ctx: ContextDependency) -> dict:
+        """Loop rates (target and achieved), overruns, lateness, CPU use and counters."""
+        return ctx.health()
+
+    return router
+
+
+def _add_agent_routes(router: APIRouter) -> None:
     @router.get("/agents", tags=["agents"])
     async def list_agents(ctx: ContextDependency) -> AgentsResponse:
         """Every agent and its state."""
@@ -167,10 +199,8 @@ def build_router() -> APIRouter:
             raise HTTPException(404, f"unknown agent {agent_id}; known agents: {registry.ids}")
         return agent_status(ctx, take_snapshot(ctx.station), registry.index_of(agent_id))
 
-    for action, command in ACTIONS.items():
-        _add_agent_action(router, action, command, control)
-        _add_swarm_action(router, action, command, control)
 
+def _add_goal_routes(router: APIRouter, control: list) -> None:
     @router.post(
         "/agents/{agent_id}/goal",
         tags=["agents"],
@@ -192,46 +222,41 @@ def build_router() -> APIRouter:
         command = OperatorCommand(Command.GOAL, agents, body.position_m, body.spacing_m, received_at_s=ctx.clock())
         return await _run(ctx, command)
 
-    @router.get("/world", tags=["world"])
-    async def world(ctx: ContextDependency) -> WorldResponse:
-        """Obstacles, bounds, geofence and start/goal regions of the virtual world."""
-        return world_response(ctx)
 
-    @router.get("/planner", tags=["settings"])
-    async def get_planner(ctx: ContextDependency) -> SelectionResponse:
-        return SelectionResponse(current=ctx.station.planner_name, available=ctx.planners())
+def _add_selection_routes(
+    router: APIRouter,
+    what: str,
+    summary: str,
+    control: list,
+    *,
+    current: Callable[[Context], str],
+    available: Callable[[Context], list[str]],
+    select: Callable[[Context, str], Awaitable[object]],
+) -> None:
+    """GET and PUT /api/<what>: the current choice and the names available; swap it by name (422 if unknown)."""
 
-    @router.put("/planner", tags=["settings"], dependencies=control, responses=_ERRORS)
-    async def put_planner(ctx: ContextDependency, body: NameBody) -> SelectionResponse:
-        """Swap the planner; agents on a mission hold until the new one has planned."""
+    def response(ctx: Context) -> SelectionResponse:
+        return SelectionResponse(current=current(ctx), available=available(ctx))
+
+    async def get_selection(ctx: ContextDependency) -> SelectionResponse:
+        return response(ctx)
+
+    async def put_selection(ctx: ContextDependency, body: NameBody) -> SelectionResponse:
         try:
-            await ctx.dispatcher.select_planner(body.name)
+            await select(ctx, body.name)
         except ValueError as error:
             raise HTTPException(422, str(error)) from None
-        return SelectionResponse(current=ctx.station.planner_name, available=ctx.planners())
+        return response(ctx)
 
-    @router.get("/controller", tags=["settings"])
-    async def get_controller(ctx: ContextDependency) -> SelectionResponse:
-        return SelectionResponse(current=ctx.station.controller_name, available=ctx.controllers())
-
-    @router.put("/controller", tags=["settings"], dependencies=control, responses=_ERRORS)
-    async def put_controller(ctx: ContextDependency, body: NameBody) -> SelectionResponse:
-        """Swap the position controller."""
-        try:
-            await ctx.dispatcher.select_controller(body.name)
-        except ValueError as error:
-            raise HTTPException(422, str(error)) from None
-        return SelectionResponse(current=ctx.station.controller_name, available=ctx.controllers())
-
-    router.include_router(build_twin_router(context, require_token))
-    router.include_router(build_manoeuvre_router(context, require_token, _run, _ERRORS))
-
-    @router.get("/health", tags=["health"])
-    async def health(ctx: ContextDependency) -> dict:
-        """Loop rates (target and achieved), overruns, lateness, CPU use and counters."""
-        return ctx.health()
-
-    return router
+    put_selection.__doc__ = summary
+    router.add_api_route(
+        f"/{what}", get_selection, methods=["GET"], tags=["settings"], name=f"get_{what}",
+        response_model=SelectionResponse,
+    )
+    router.add_api_route(
+        f"/{what}", put_selection, methods=["PUT"], tags=["settings"], dependencies=control, responses=_ERRORS,
+        name=f"put_{what}", response_model=SelectionResponse,
+    )
 
 
 def _add_agent_action(router: APIRouter, action: str, command: Command, control: list) -> None:
