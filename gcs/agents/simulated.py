@@ -14,9 +14,7 @@ reads them again before every step, so the rotors stop from the next physics ste
 
 from __future__ import annotations
 
-import inspect
 import threading
-from typing import Any
 
 import numpy as np
 
@@ -26,7 +24,6 @@ from gcs.sim_agents import InnerLoopState, Simulator, inner_loop_step
 from gcs.types import AttitudeTarget, QuadState, TrajectorySample
 
 # The inner loop's signature is settling (vehicle params moved into its gains); pass them only where taken.
-_INNER_LOOP_TAKES_PARAMS = "params" in inspect.signature(inner_loop_step).parameters
 
 ON_GROUND_TOLERANCE_M = 0.02
 """An agent within this height of the ground [m] counts as on the ground."""
@@ -123,7 +120,6 @@ class SimulatedBackend(AgentBackend):
             sim.step_rotor_speeds(self._zero_rotors, steps)
             self._loop = InnerLoopState.initial(sim.state.body_rates)
             return
-        extra: dict[str, Any] = {"params": sim.params} if _INNER_LOOP_TAKES_PARAMS else {}
         for step in range(steps):
             if step:  # an e-stop from another thread lands between steps
                 off = self._mode == MotorMode.OFF
@@ -136,7 +132,6 @@ class SimulatedBackend(AgentBackend):
                 sim.dt,
                 gains=sim.gains,
                 landed=sim.landed,
-                **extra,
             )
             if off.any():
                 rotor_command[off] = 0.0

@@ -35,7 +35,7 @@ from gcs.planning.base import PlanningInput, PlanStatus, PlanUpdate
 from gcs.station.commands import AgentOutcome, CommandResult, ErrorKind, OperatorCommand
 from gcs.station.manoeuvres import ManoeuvreRunner, build_manoeuvre
 from gcs.station.planner_runner import PlannerRunner
-from gcs.station.safety import CollisionReport, check_collisions, formation, goal_rejection
+from gcs.station.safety import check_collisions, formation, goal_rejection
 from gcs.types import AttitudeTarget, TrajectorySample
 from gcs.virtual_world.world import World
 
@@ -423,9 +423,6 @@ class Station:
         if error is not None:
             self._event("warning", message)
         return CommandResult(name, outcomes, error, message, received, self.clock())
-
-    def collision_report(self) -> CollisionReport:
-        return self.collisions
 
 
 def _point(values: np.ndarray) -> tuple[float, float, float]:
