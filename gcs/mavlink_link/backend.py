@@ -13,8 +13,6 @@ is asked to fly. A vehicle that leaves OFFBOARD on its own (a failsafe) is not a
 agent reports what the autopilot does (`Telemetry.autopilot`: holding, landing), the station
 follows it (MotorMode.AUTOPILOT) and the next operator command that flies the agent asks for
 OFFBOARD again; so does a sequence whose requests all failed (the reason is in `status_reasons`).
-Vehicle-side events (failsafe, status text, link loss) are kept in `events` for the station
-and the UI.
 """
 
 from __future__ import annotations
@@ -32,12 +30,14 @@ from gcs.agents.backend import AgentBackend, Autopilot, MotorMode, Telemetry
 from gcs.control.rpt import rotor_drag_acceleration
 from gcs.geometry import attitude_from_acceleration
 from gcs.mavlink_link.commands import CommandResult
-from gcs.mavlink_link.link import LinkEvent, MavlinkLink
+from gcs.mavlink_link.events import LinkEvent, LinkEventKind
+from gcs.mavlink_link.link import MavlinkLink
 from gcs.mavlink_link.protocol import AUTO_LAND, MAV, OFFBOARD
 from gcs.mavlink_link.setpoints import ThrustScale
 from gcs.types import AttitudeTarget, QuadState, TrajectorySample
 
-EVENT_HISTORY = 200
+COMMAND_HISTORY = 200
+"""Command results kept in `command_results`."""
 
 
 class MavlinkBackend(AgentBackend):
@@ -89,8 +89,7 @@ class MavlinkBackend(AgentBackend):
         self._last_position = np.zeros((n, 3))
         if initial_positions_m is not None:
             self._last_position[:] = np.asarray(initial_positions_m, dtype=float).reshape(n, 3)
-        self.events: deque[LinkEvent] = deque(maxlen=EVENT_HISTORY)
-        self.command_results: deque[CommandResult] = deque(maxlen=EVENT_HISTORY)
+        self.command_results: deque[CommandResult] = deque(maxlen=COMMAND_HISTORY)
         self._lock = threading.Lock()
         self._index = {s: i for i, s in enumerate(self.system_ids)}
         link.subscribe(self._on_event)
@@ -103,19 +102,18 @@ class MavlinkBackend(AgentBackend):
         index = self._index.get(event.system_id)
         if index is None:
             return
-        self.events.append(event)
         with self._lock:
-            if event.kind in ("offboard_lost", "disarmed", "link_lost"):
+            if event.kind in (LinkEventKind.OFFBOARD_LOST, LinkEventKind.DISARMED, LinkEventKind.LINK_LOST):
                 self._offboard_requested[index] = False
-            if event.kind in ("offboard_lost", "offboard_failed"):
+            if event.kind in (LinkEventKind.OFFBOARD_LOST, LinkEventKind.OFFBOARD_FAILED):
                 self._vehicle_took_over[index] = True
-            if event.kind == "offboard_retry":
+            if event.kind == LinkEventKind.OFFBOARD_RETRY:
                 self._offboard_text[index] = event.detail
-            elif event.kind == "offboard_failed":
+            elif event.kind == LinkEventKind.OFFBOARD_FAILED:
                 self._offboard_text[index] = (
                     f"{event.detail}: gave up; take off, land or send a goal to try again"
                 )
-            elif event.kind == "offboard_accepted":
+            elif event.kind == LinkEventKind.OFFBOARD_ACCEPTED:
                 self._offboard_text[index] = ""
 
     def _track(self, future: Future[CommandResult]) -> None:

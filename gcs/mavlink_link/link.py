@@ -17,7 +17,7 @@ import time
 from collections.abc import Callable, Iterable
 from concurrent.futures import Future
 from dataclasses import dataclass
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 from pydantic import Field
@@ -30,6 +30,7 @@ from gcs.mavlink_link.commands import (
     CommandTracker,
 )
 from gcs.mavlink_link.connection import Connection
+from gcs.mavlink_link.events import LinkEvent, LinkEventKind
 from gcs.mavlink_link.protocol import (
     AUTOPILOT_COMPONENT_ID,
     FORCE_DISARM_MAGIC,
@@ -74,22 +75,6 @@ class LinkConfig(StrictModel):
     """64 hex digits: MAVLink 2 signing secret (None: unsigned)."""
     realtime_priority: bool = False
     """Run the setpoint scheduler thread with SCHED_FIFO (Linux, needs CAP_SYS_NICE); ignored if refused."""
-
-
-@dataclass(frozen=True, slots=True)
-class LinkEvent:
-    """Something the operator or the agent layer should know.
-
-    kind: vehicle_discovered, link_lost, link_recovered, mode_changed, armed, disarmed,
-    offboard_lost (the vehicle left OFFBOARD on its own: a failsafe), statustext,
-    offboard_retry (an OFFBOARD request failed, another follows), offboard_failed (the last one
-    failed), offboard_accepted.
-    """
-
-    kind: str
-    system_id: int
-    time_s: float
-    detail: str = ""
 
 
 @dataclass(slots=True)
@@ -181,8 +166,8 @@ class MavlinkLink:
         self.subscribe(forward)
         return queue
 
-    def _emit(self, kind: str, system_id: int, detail: str = "") -> None:
-        event = LinkEvent(kind, system_id, self._clock(), detail)
+    def _emit(self, kind: LinkEventKind, system_id: int, **fields: Any) -> None:
+        event = LinkEvent(kind, system_id, self._clock(), **fields)
         for callback in list(self._subscribers):
             try:
                 callback(event)
@@ -231,7 +216,7 @@ class MavlinkLink:
         if name == "HEARTBEAT" and message.autopilot == MAV.MAV_AUTOPILOT_INVALID:
             return  # another ground station
         now = self._clock()
-        events: list[tuple[str, str]] = []
+        events: list[tuple[LinkEventKind, dict[str, Any]]] = []
         with self._lock:
             vehicle = self._vehicles.get(system_id)
             if vehicle is None:
@@ -239,34 +224,34 @@ class MavlinkLink:
                     return
                 vehicle = _Vehicle(VehicleTelemetry(system_id), connection)
                 self._vehicles[system_id] = vehicle
-                events.append(("vehicle_discovered", connection.url))
+                events.append((LinkEventKind.VEHICLE_DISCOVERED, {"url": connection.url}))
             vehicle.connection = connection
             telemetry = vehicle.telemetry
             if name == "HEARTBEAT":
                 was_armed, old_mode = telemetry.armed, telemetry.mode
                 if not telemetry.link_ok and events == []:
-                    events.append(("link_recovered", ""))
+                    events.append((LinkEventKind.LINK_RECOVERED, {}))
                 telemetry.link_ok = True
                 telemetry.apply(message, now)
                 if telemetry.armed != was_armed:
-                    events.append(("armed" if telemetry.armed else "disarmed", ""))
+                    events.append((LinkEventKind.ARMED if telemetry.armed else LinkEventKind.DISARMED, {}))
                 if telemetry.mode != old_mode:
-                    mode_name = telemetry.mode.name if telemetry.mode else str(telemetry.custom_mode)
-                    events.append(("mode_changed", mode_name))
+                    mode = {"mode": telemetry.mode, "custom_mode": telemetry.custom_mode}
+                    events.append((LinkEventKind.MODE_CHANGED, mode))
                     if vehicle.offboard_wanted and old_mode == OFFBOARD:
                         vehicle.offboard_wanted = False
                         last_text = telemetry.status_texts[-1][1] if telemetry.status_texts else ""
-                        events.append(("offboard_lost", f"now {mode_name}; {last_text}"))
+                        events.append((LinkEventKind.OFFBOARD_LOST, {**mode, "text": last_text}))
             elif name == "COMMAND_ACK":
                 pass
             else:
                 telemetry.apply(message, now)
                 if name == "STATUSTEXT":
-                    events.append(("statustext", telemetry.status_texts[-1][1]))
+                    events.append((LinkEventKind.STATUSTEXT, {"text": telemetry.status_texts[-1][1]}))
         if name == "COMMAND_ACK":
             self._commands.on_ack(system_id, message)
-        for kind, detail in events:
-            self._emit(kind, system_id, detail)
+        for kind, fields in events:
+            self._emit(kind, system_id, **fields)
 
     # ----- commands -----
     def command(self, system_id: int, command: int, params: Iterable[float] = ()) -> Future[CommandResult]:
@@ -356,8 +341,9 @@ class MavlinkLink:
 
             def done(f: Future[CommandResult]) -> None:
                 outcome = f.result()
+                request = {"result": outcome, "request": number, "requests": attempts}
                 if outcome.accepted:
-                    self._emit("offboard_accepted", system_id, f"request {number}/{attempts}")
+                    self._emit(LinkEventKind.OFFBOARD_ACCEPTED, system_id, **request)
                     result.set_result(outcome)
                     return
                 with self._lock:
@@ -367,13 +353,12 @@ class MavlinkLink:
                 if not current or outcome.result == RESULT_SUPERSEDED:
                     result.set_result(outcome)
                     return
-                text = f"OFFBOARD {outcome.result_name} (request {number}/{attempts})"
                 if number >= attempts or outcome.result == MAV.MAV_RESULT_UNSUPPORTED:
-                    self._emit("offboard_failed", system_id, text)
+                    self._emit(LinkEventKind.OFFBOARD_FAILED, system_id, **request)
                     result.set_result(outcome)
                     return
                 wait = self.config.offboard_retry_interval_s
-                self._emit("offboard_retry", system_id, f"{text}; again in {wait:.1f} s")
+                self._emit(LinkEventKind.OFFBOARD_RETRY, system_id, **request, retry_in_s=wait)
                 with self._lock:
                     self._deferred.append((self._clock() + wait, lambda: attempt(number + 1)))
 
@@ -503,7 +488,7 @@ class MavlinkLink:
                     telemetry.link_ok = False
                     lost.append(system_id)
         for system_id in lost:
-            self._emit("link_lost", system_id, f"no heartbeat for {self.config.heartbeat_timeout_s:.1f} s")
+            self._emit(LinkEventKind.LINK_LOST, system_id, heartbeat_timeout_s=self.config.heartbeat_timeout_s)
 
     def _run_deferred(self) -> None:
         now = self._clock()

@@ -24,7 +24,7 @@ import numpy as np
 from gcs.agents.backend import AgentBackend, MotorMode, Telemetry
 from gcs.mavlink_link.backend import MavlinkBackend
 from gcs.mavlink_link.commands import CommandResult
-from gcs.mavlink_link.link import LinkEvent
+from gcs.mavlink_link.events import LinkEvent, LinkEventKind
 from gcs.mavlink_link.protocol import MAV, OFFBOARD
 from gcs.mocap.base import DropoutMonitor, MocapPose
 from gcs.types import AttitudeTarget, QuadState, TrajectorySample
@@ -115,16 +115,15 @@ class PhysicalBackend(AgentBackend):
         index = self._system_index.get(event.system_id)
         if index is None:
             return
+        kind, text = event.kind, event.text
         with self._lock:
-            if event.kind == "offboard_lost":
+            if kind == LinkEventKind.OFFBOARD_LOST:
                 self.failsafes += 1
-                self._failsafe_text[index] = event.detail.split("; ", 1)[1] if "; " in event.detail else ""
-                if not self._failsafe_text[index]:
-                    self._failsafe_text[index] = "left OFFBOARD"
-            elif event.kind == "statustext" and self._failsafe_text[index] and "failsafe" in event.detail.lower():
-                if event.detail not in self._failsafe_text[index]:
-                    self._failsafe_text[index] += f"; {event.detail}"
-            elif event.kind == "armed" or (event.kind == "mode_changed" and event.detail == OFFBOARD.name):
+                self._failsafe_text[index] = text or "left OFFBOARD"
+            elif kind == LinkEventKind.STATUSTEXT:
+                if self._failsafe_text[index] and "failsafe" in text.lower() and text not in self._failsafe_text[index]:
+                    self._failsafe_text[index] += f"; {text}"
+            elif kind == LinkEventKind.ARMED or (kind == LinkEventKind.MODE_CHANGED and event.mode == OFFBOARD):
                 self._failsafe_text[index] = ""
 
     def failsafe_texts(self) -> list[str]:

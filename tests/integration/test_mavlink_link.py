@@ -9,7 +9,8 @@ import time
 import numpy as np
 import pytest
 
-from gcs.mavlink_link.link import LinkConfig, LinkEvent, MavlinkLink
+from gcs.mavlink_link.events import LinkEvent
+from gcs.mavlink_link.link import LinkConfig, MavlinkLink
 from gcs.mavlink_link.protocol import AUTO_LAND, AUTO_LOITER, MAV, OFFBOARD, new_codec, pack
 from gcs.px4_emulator.emulator import EmulatorConfig, VehicleEmulator
 
