@@ -1,27 +1,29 @@
 """`MavlinkLink`: vehicles over one or more MAVLink connections, keyed by system id.
 
 Threads: one reader per connection (`Connection`) ingests telemetry; one scheduler thread
-streams setpoints at `setpoint_rate_hz` on absolute deadlines, sends the GCS heartbeat at
-1 Hz, checks link health and re-sends commands. Everything crossing threads is guarded by
-one lock; events go to subscribers (callbacks run in link threads and must be quick;
-`asyncio_queue` hands them to an event loop with `call_soon_threadsafe`).
+(`RealTimeLoop`) streams setpoints at `setpoint_rate_hz` on absolute deadlines, sends the GCS
+heartbeat at 1 Hz, checks link health, re-sends commands and steps the offboard sequences
+(`_OffboardSequence`). Everything crossing threads is guarded by one lock; events
+(`LinkEvent`) go to subscribers, whose callbacks run in link threads and must be quick. Every
+time the link reads comes from its one injected clock, which must advance with real time (the
+link's timeouts are measured on it).
 """
 
 from __future__ import annotations
 
-import asyncio
 import logging
-import os
+import math
 import threading
 import time
 from collections.abc import Callable, Iterable
 from concurrent.futures import Future
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any, Literal
 
 import numpy as np
 from pydantic import Field
 
+from gcs.geometry import yaw_from_quat
 from gcs.mavlink_link.commands import (
     DEFAULT_RETRIES,
     DEFAULT_RETRY_INTERVAL_S,
@@ -38,6 +40,7 @@ from gcs.mavlink_link.protocol import (
     OFFBOARD,
     Px4Mode,
 )
+from gcs.mavlink_link.scheduler import RealTimeLoop
 from gcs.mavlink_link.setpoints import attitude_target, mocap_odometry, position_target, vision_position_estimate
 from gcs.mavlink_link.telemetry import VehicleSnapshot, VehicleTelemetry
 from gcs.vehicle import StrictModel
@@ -45,10 +48,8 @@ from gcs.vehicle import StrictModel
 log = logging.getLogger(__name__)
 
 GCS_HEARTBEAT_PERIOD_S = 1.0
-_LATE_RESYNC_PERIODS = 5
-"""A scheduler more than this many periods late restarts its deadlines instead of bursting."""
-REALTIME_PRIORITY = 50
-"""SCHED_FIFO priority of the scheduler thread when `realtime_priority` is on."""
+WAIT_POLL_S = 0.02
+"""How often `wait_for_vehicles` looks [s]."""
 
 
 class LinkConfig(StrictModel):
@@ -84,9 +85,87 @@ class _Vehicle:
     setpoint: MAV.MAVLink_message | None = None
     streaming: bool = False
     offboard_wanted: bool = False
-    offboard_sequence: int = 0
-    """Incremented by every new offboard sequence and every cancellation (stale attempts see it)."""
-    sent_setpoints: int = 0
+    """We asked for OFFBOARD: the vehicle leaving it on its own is a failsafe (offboard_lost)."""
+    offboard: _OffboardSequence | None = None
+    """The latest offboard sequence (cancelled by a new one, another mode, an e-stop or the end of the stream)."""
+
+
+class _OffboardSequence:
+    """One vehicle's way into OFFBOARD (see `MavlinkLink.start_offboard`), stepped by the link's scheduler.
+
+    After the warm-up it sends OFFBOARD requests until one is accepted, the vehicle refuses it
+    for good (UNSUPPORTED), `offboard_attempts` requests failed or the sequence is cancelled;
+    `result` resolves then. Only the scheduler thread calls `step`; `cancelled` is set under the
+    link's lock from any thread, and is seen when the next request is due or the pending one ends.
+    """
+
+    def __init__(self, link: MavlinkLink, vehicle: _Vehicle, now_s: float) -> None:
+        self._link = link
+        self._vehicle = vehicle
+        self.system_id = vehicle.telemetry.system_id
+        self.result: Future[CommandResult] = Future()
+        self.cancelled = False
+        self._requests = link.config.offboard_attempts
+        self._started_s = now_s
+        self._sent = 0
+        """Requests sent so far."""
+        self._next_request_s = now_s + link.config.offboard_warmup_s
+        self._pending: Future[CommandResult] | None = None
+
+    @property
+    def done(self) -> bool:
+        return self.result.done()
+
+    def step(self, now_s: float) -> None:
+        """Send the next request when it is due; handle the outcome of the pending one when it arrived."""
+        if self.done:
+            return
+        if self._pending is None:
+            if now_s >= self._next_request_s:
+                self._request(now_s)
+        elif self._pending.done():
+            outcome = self._pending.result()
+            self._pending = None
+            self._handle(outcome, now_s)
+
+    def _request(self, now_s: float) -> None:
+        with self._link._lock:
+            cancelled = self.cancelled
+            if not cancelled:
+                self._vehicle.offboard_wanted = True
+        if cancelled:
+            superseded = CommandResult(
+                self.system_id, MAV.MAV_CMD_DO_SET_MODE, RESULT_SUPERSEDED, self._sent, now_s - self._started_s
+            )
+            self.result.set_result(superseded)
+            return
+        self._sent += 1
+        self._pending = self._link.set_mode(self.system_id, OFFBOARD)
+
+    def _handle(self, outcome: CommandResult, now_s: float) -> None:
+        if outcome.accepted:
+            self._emit(LinkEventKind.OFFBOARD_ACCEPTED, outcome)
+            self.result.set_result(outcome)
+            return
+        with self._link._lock:
+            current = not self.cancelled
+            if current:
+                self._vehicle.offboard_wanted = False
+        if not current or outcome.result == RESULT_SUPERSEDED:
+            self.result.set_result(outcome)
+            return
+        if self._sent >= self._requests or outcome.result == MAV.MAV_RESULT_UNSUPPORTED:
+            self._emit(LinkEventKind.OFFBOARD_FAILED, outcome)
+            self.result.set_result(outcome)
+            return
+        wait_s = self._link.config.offboard_retry_interval_s
+        self._emit(LinkEventKind.OFFBOARD_RETRY, outcome, retry_in_s=wait_s)
+        self._next_request_s = now_s + wait_s
+
+    def _emit(self, kind: LinkEventKind, outcome: CommandResult, retry_in_s: float = math.nan) -> None:
+        self._link._emit(
+            kind, self.system_id, result=outcome, request=self._sent, requests=self._requests, retry_in_s=retry_in_s
+        )
 
 
 class MavlinkLink:
@@ -94,7 +173,7 @@ class MavlinkLink:
 
     Args:
         config: link settings.
-        clock: monotonic time [s] (injected for tests).
+        clock: monotonic time [s] (injected for tests); the link reads no other.
     """
 
     def __init__(self, config: LinkConfig | None = None, *, clock: Callable[[], float] = time.monotonic) -> None:
@@ -105,11 +184,19 @@ class MavlinkLink:
         self._vehicles: dict[int, _Vehicle] = {}
         self._connections: list[Connection] = []
         self._subscribers: list[Callable[[LinkEvent], None]] = []
-        self._deferred: list[tuple[float, Callable[[], None]]] = []
+        self._offboard_sequences: list[_OffboardSequence] = []
         self._commands = CommandTracker(self._send_to, clock)
-        self._stop = threading.Event()
-        self._thread: threading.Thread | None = None
         self._signing_key = bytes.fromhex(self.config.signing_key_hex) if self.config.signing_key_hex else None
+        self._scheduler = RealTimeLoop(
+            self._tick,
+            1.0 / self.config.setpoint_rate_hz,
+            name="mavlink-scheduler",
+            realtime_priority=self.config.realtime_priority,
+        )
+        self._heartbeat = MAV.MAVLink_heartbeat_message(
+            MAV.MAV_TYPE_GCS, MAV.MAV_AUTOPILOT_INVALID, 0, 0, MAV.MAV_STATE_ACTIVE, 3
+        )
+        self._next_heartbeat_s = -math.inf
         self.send_times_s: dict[int, list[float]] = {}
         """Per vehicle, the send times of setpoints when `record_send_times` is on (benchmarks)."""
         self.record_send_times = False
@@ -121,7 +208,7 @@ class MavlinkLink:
         connection = Connection(url, self._on_message, signing_key=self._signing_key)
         with self._lock:
             self._connections.append(connection)
-        if self._thread is not None:
+        if self._scheduler.running:
             connection.start()
         return connection
 
@@ -133,14 +220,10 @@ class MavlinkLink:
         """Start the reader threads and the scheduler."""
         for connection in self._connections:
             connection.start()
-        if self._thread is None:
-            self._thread = threading.Thread(target=self._run, name="mavlink-scheduler", daemon=True)
-            self._thread.start()
+        self._scheduler.start()
 
     def close(self) -> None:
-        self._stop.set()
-        if self._thread is not None:
-            self._thread.join(timeout=2.0)
+        self._scheduler.close()
         for connection in self._connections:
             connection.close()
 
@@ -156,23 +239,16 @@ class MavlinkLink:
         """Call `callback(event)` for every event (in a link thread)."""
         self._subscribers.append(callback)
 
-    def asyncio_queue(self, loop: asyncio.AbstractEventLoop) -> asyncio.Queue[LinkEvent]:
-        """An asyncio queue on `loop` that receives every event."""
-        queue: asyncio.Queue[LinkEvent] = asyncio.Queue()
-
-        def forward(event: LinkEvent) -> None:
-            loop.call_soon_threadsafe(queue.put_nowait, event)
-
-        self.subscribe(forward)
-        return queue
-
     def _emit(self, kind: LinkEventKind, system_id: int, **fields: Any) -> None:
-        event = LinkEvent(kind, system_id, self._clock(), **fields)
-        for callback in list(self._subscribers):
-            try:
-                callback(event)
-            except Exception:
-                log.exception("link event subscriber failed on %s", event)
+        self._publish([LinkEvent(kind, system_id, self._clock(), **fields)])
+
+    def _publish(self, events: Iterable[LinkEvent]) -> None:
+        for event in events:
+            for callback in list(self._subscribers):
+                try:
+                    callback(event)
+                except Exception:
+                    log.exception("link event subscriber failed on %s", event)
 
     # ----- telemetry -----
     def system_ids(self) -> list[int]:
@@ -190,14 +266,14 @@ class MavlinkLink:
             return {sid: v.telemetry.snapshot(now) for sid, v in self._vehicles.items()}
 
     def wait_for_vehicles(self, system_ids: Iterable[int], timeout_s: float) -> bool:
-        """Block until every vehicle in `system_ids` has a live link (or the timeout passes)."""
+        """Block until every vehicle in `system_ids` has a live link (or `timeout_s` [s] passes)."""
         wanted = set(system_ids)
-        deadline = time.monotonic() + timeout_s
-        while time.monotonic() < deadline:
+        deadline = self._clock() + timeout_s
+        while self._clock() < deadline:
             snapshots = self.snapshots()
             if all(sid in snapshots and snapshots[sid].link_ok for sid in wanted):
                 return True
-            time.sleep(0.02)
+            time.sleep(WAIT_POLL_S)
         return False
 
     def garbage_counts(self) -> dict[str, int]:
@@ -209,49 +285,67 @@ class MavlinkLink:
         return totals
 
     def _on_message(self, message: MAV.MAVLink_message, connection: Connection) -> None:
-        system_id = message.get_srcSystem()
         name = message.get_type()
         if message.get_srcComponent() != AUTOPILOT_COMPONENT_ID:
             return
         if name == "HEARTBEAT" and message.autopilot == MAV.MAV_AUTOPILOT_INVALID:
             return  # another ground station
         now = self._clock()
-        events: list[tuple[LinkEventKind, dict[str, Any]]] = []
         with self._lock:
-            vehicle = self._vehicles.get(system_id)
-            if vehicle is None:
-                if name != "HEARTBEAT":
-                    return
-                vehicle = _Vehicle(VehicleTelemetry(system_id), connection)
-                self._vehicles[system_id] = vehicle
-                events.append((LinkEventKind.VEHICLE_DISCOVERED, {"url": connection.url}))
-            vehicle.connection = connection
-            telemetry = vehicle.telemetry
-            if name == "HEARTBEAT":
-                was_armed, old_mode = telemetry.armed, telemetry.mode
-                if not telemetry.link_ok and events == []:
-                    events.append((LinkEventKind.LINK_RECOVERED, {}))
-                telemetry.link_ok = True
-                telemetry.apply(message, now)
-                if telemetry.armed != was_armed:
-                    events.append((LinkEventKind.ARMED if telemetry.armed else LinkEventKind.DISARMED, {}))
-                if telemetry.mode != old_mode:
-                    mode = {"mode": telemetry.mode, "custom_mode": telemetry.custom_mode}
-                    events.append((LinkEventKind.MODE_CHANGED, mode))
-                    if vehicle.offboard_wanted and old_mode == OFFBOARD:
-                        vehicle.offboard_wanted = False
-                        last_text = telemetry.status_texts[-1][1] if telemetry.status_texts else ""
-                        events.append((LinkEventKind.OFFBOARD_LOST, {**mode, "text": last_text}))
-            elif name == "COMMAND_ACK":
-                pass
-            else:
-                telemetry.apply(message, now)
-                if name == "STATUSTEXT":
-                    events.append((LinkEventKind.STATUSTEXT, {"text": telemetry.status_texts[-1][1]}))
+            events = self._ingest(message, connection, now)
+        if events is None:
+            return
         if name == "COMMAND_ACK":
-            self._commands.on_ack(system_id, message)
-        for kind, fields in events:
-            self._emit(kind, system_id, **fields)
+            self._commands.on_ack(message.get_srcSystem(), message)
+        self._publish(events)
+
+    def _ingest(self, message: MAV.MAVLink_message, connection: Connection, now: float) -> list[LinkEvent] | None:
+        """Apply one vehicle message (under the lock): the events it causes, None from an unknown vehicle."""
+        system_id = message.get_srcSystem()
+        name = message.get_type()
+        events: list[LinkEvent] = []
+        vehicle = self._vehicles.get(system_id)
+        if vehicle is None:
+            if name != "HEARTBEAT":
+                return None
+            vehicle = _Vehicle(VehicleTelemetry(system_id), connection)
+            self._vehicles[system_id] = vehicle
+            events.append(LinkEvent(LinkEventKind.VEHICLE_DISCOVERED, system_id, now, url=connection.url))
+        vehicle.connection = connection
+        if name == "HEARTBEAT":
+            events += self._heartbeat_events(vehicle, message, now, discovered=bool(events))
+        elif name != "COMMAND_ACK":
+            vehicle.telemetry.apply(message, now)
+            if name == "STATUSTEXT":
+                text = vehicle.telemetry.status_texts[-1][1]
+                events.append(LinkEvent(LinkEventKind.STATUSTEXT, system_id, now, text=text))
+        return events
+
+    @staticmethod
+    def _heartbeat_events(
+        vehicle: _Vehicle, message: MAV.MAVLink_message, now: float, *, discovered: bool
+    ) -> list[LinkEvent]:
+        """Apply a HEARTBEAT: link recovery, arming and mode changes, and a failsafe's exit from OFFBOARD."""
+        telemetry = vehicle.telemetry
+        system_id = telemetry.system_id
+        events: list[LinkEvent] = []
+        was_armed, old_mode = telemetry.armed, telemetry.mode
+        if not telemetry.link_ok and not discovered:
+            events.append(LinkEvent(LinkEventKind.LINK_RECOVERED, system_id, now))
+        telemetry.link_ok = True
+        telemetry.apply(message, now)
+        if telemetry.armed != was_armed:
+            events.append(LinkEvent(LinkEventKind.ARMED if telemetry.armed else LinkEventKind.DISARMED, system_id, now))
+        if telemetry.mode != old_mode:
+            changed = LinkEvent(
+                LinkEventKind.MODE_CHANGED, system_id, now, mode=telemetry.mode, custom_mode=telemetry.custom_mode
+            )
+            events.append(changed)
+            if vehicle.offboard_wanted and old_mode == OFFBOARD:
+                vehicle.offboard_wanted = False
+                text = telemetry.status_texts[-1][1] if telemetry.status_texts else ""
+                events.append(replace(changed, kind=LinkEventKind.OFFBOARD_LOST, text=text))
+        return events
 
     # ----- commands -----
     def command(self, system_id: int, command: int, params: Iterable[float] = ()) -> Future[CommandResult]:
@@ -280,19 +374,13 @@ class MavlinkLink:
     def estop(self, system_id: int) -> Future[CommandResult]:
         """Emergency stop at the configured level; the setpoint stream stops too."""
         self.stop_setpoint_stream(system_id)
-        with self._lock:
-            if system_id in self._vehicles:
-                self._vehicles[system_id].offboard_wanted = False
-                self._vehicles[system_id].offboard_sequence += 1
+        self._cancel_offboard(system_id, still_wanted=False)
         return self.terminate(system_id) if self.config.estop_level == "terminate" else self.force_disarm(system_id)
 
     def set_mode(self, system_id: int, mode: Px4Mode) -> Future[CommandResult]:
-        """DO_SET_MODE with PX4 custom main/sub mode."""
-        with self._lock:
-            vehicle = self._vehicles.get(system_id)
-            if vehicle is not None and mode != OFFBOARD:
-                vehicle.offboard_wanted = False
-                vehicle.offboard_sequence += 1
+        """DO_SET_MODE with PX4 custom main/sub mode (any mode but OFFBOARD cancels the offboard sequence)."""
+        if mode != OFFBOARD:
+            self._cancel_offboard(system_id, still_wanted=False)
         params = (float(MAV.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED), float(mode.main), float(mode.sub))
         return self.command(system_id, MAV.MAV_CMD_DO_SET_MODE, params)
 
@@ -306,67 +394,29 @@ class MavlinkLink:
         resolves with the last request's result (SUPERSEDED when a later sequence, another
         mode, an e-stop or the end of the stream cancelled it).
         """
-        result: Future[CommandResult] = Future()
         with self._lock:
             vehicle = self._vehicles.get(system_id)
             if vehicle is None:
                 raise ValueError(f"no vehicle with system id {system_id}")
             if vehicle.setpoint is None:
-                telemetry = vehicle.telemetry
-                from gcs.geometry import yaw_from_quat
-
-                yaw = float(yaw_from_quat(telemetry.quaternion))
-                nan3 = np.full(3, np.nan)
-                vehicle.setpoint = position_target(0, system_id, telemetry.position_m, np.zeros(3), nan3, yaw)
+                vehicle.setpoint = _hold_here(vehicle.telemetry)
             vehicle.streaming = True
-            vehicle.offboard_sequence += 1
-            sequence = vehicle.offboard_sequence
-        attempts = self.config.offboard_attempts
-        started_s = self._clock()
+            self._cancel_offboard(system_id, still_wanted=True)
+            sequence = _OffboardSequence(self, vehicle, self._clock())
+            vehicle.offboard = sequence
+            self._offboard_sequences.append(sequence)
+        return sequence.result
 
-        def cancelled() -> bool:
-            with self._lock:
-                return vehicle.offboard_sequence != sequence
-
-        def attempt(number: int) -> None:
-            if cancelled():
-                elapsed = self._clock() - started_s
-                command = MAV.MAV_CMD_DO_SET_MODE
-                result.set_result(CommandResult(system_id, command, RESULT_SUPERSEDED, number - 1, elapsed))
-                return
-            with self._lock:
-                vehicle.offboard_wanted = True
-            params = (float(MAV.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED), float(OFFBOARD.main), float(OFFBOARD.sub))
-            inner = self.command(system_id, MAV.MAV_CMD_DO_SET_MODE, params)
-
-            def done(f: Future[CommandResult]) -> None:
-                outcome = f.result()
-                request = {"result": outcome, "request": number, "requests": attempts}
-                if outcome.accepted:
-                    self._emit(LinkEventKind.OFFBOARD_ACCEPTED, system_id, **request)
-                    result.set_result(outcome)
-                    return
-                with self._lock:
-                    current = vehicle.offboard_sequence == sequence
-                    if current:
-                        vehicle.offboard_wanted = False
-                if not current or outcome.result == RESULT_SUPERSEDED:
-                    result.set_result(outcome)
-                    return
-                if number >= attempts or outcome.result == MAV.MAV_RESULT_UNSUPPORTED:
-                    self._emit(LinkEventKind.OFFBOARD_FAILED, system_id, **request)
-                    result.set_result(outcome)
-                    return
-                wait = self.config.offboard_retry_interval_s
-                self._emit(LinkEventKind.OFFBOARD_RETRY, system_id, **request, retry_in_s=wait)
-                with self._lock:
-                    self._deferred.append((self._clock() + wait, lambda: attempt(number + 1)))
-
-            inner.add_done_callback(done)
-
+    def _cancel_offboard(self, system_id: int, *, still_wanted: bool) -> None:
+        """Cancel the vehicle's offboard sequence; unless `still_wanted`, its leaving OFFBOARD is no failsafe."""
         with self._lock:
-            self._deferred.append((self._clock() + self.config.offboard_warmup_s, lambda: attempt(1)))
-        return result
+            vehicle = self._vehicles.get(system_id)
+            if vehicle is None:
+                return
+            if vehicle.offboard is not None:
+                vehicle.offboard.cancelled = True
+            if not still_wanted:
+                vehicle.offboard_wanted = False
 
     # ----- setpoints -----
     def set_position_target(
@@ -397,16 +447,12 @@ class MavlinkLink:
         self._set_setpoint(system_id, message, stream)
 
     def stop_setpoint_stream(self, system_id: int) -> None:
+        """Stop streaming to `system_id`; a vehicle still in OFFBOARD then engages its failsafe (offboard_lost)."""
         with self._lock:
             vehicle = self._vehicles.get(system_id)
             if vehicle is not None:
-                vehicle.streaming = False  # still in OFFBOARD: the vehicle's failsafe will follow (offboard_lost)
-                vehicle.offboard_sequence += 1  # and no OFFBOARD request without a stream
-
-    def sent_setpoint_count(self, system_id: int) -> int:
-        with self._lock:
-            vehicle = self._vehicles.get(system_id)
-            return 0 if vehicle is None else vehicle.sent_setpoints
+                vehicle.streaming = False
+                self._cancel_offboard(system_id, still_wanted=True)  # no OFFBOARD request without a stream
 
     def send_mocap(self, system_id: int, position_m: np.ndarray, quaternion: np.ndarray, time_usec: int) -> bool:
         """Forward a mocap pose [m; ENU], wxyz FLU->ENU, to that vehicle only (VISION_POSITION_ESTIMATE
@@ -432,54 +478,30 @@ class MavlinkLink:
             return False
         return vehicle.connection.send(message, system_id)
 
-    # ----- scheduler -----
-    def _time_boot_ms(self) -> int:
-        return int((self._clock() - self._start_s) * 1000.0)
+    # ----- the scheduler's period -----
+    def _tick(self) -> None:
+        now = self._clock()
+        self._stream_setpoints(now)
+        if now >= self._next_heartbeat_s:
+            self._next_heartbeat_s = now + GCS_HEARTBEAT_PERIOD_S
+            for connection in self._connections:
+                connection.send(self._heartbeat, None)
+        self._check_health(now)
+        self._commands.poll()
+        self._step_offboard_sequences()
 
-    def _run(self) -> None:
-        if self.config.realtime_priority and hasattr(os, "sched_setscheduler"):
-            try:
-                os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(REALTIME_PRIORITY))
-            except OSError:
-                log.warning("real-time priority refused; the setpoint stream runs at normal priority")
-        period = 1.0 / self.config.setpoint_rate_hz
-        next_tick = time.monotonic()
-        next_heartbeat = next_tick
-        heartbeat = MAV.MAVLink_heartbeat_message(
-            MAV.MAV_TYPE_GCS, MAV.MAV_AUTOPILOT_INVALID, 0, 0, MAV.MAV_STATE_ACTIVE, 3
-        )
-        while not self._stop.is_set():
-            now = time.monotonic()
-            if now < next_tick:
-                time.sleep(next_tick - now)
-                continue
-            # Absolute deadlines keep the average rate exact; only a scheduler far behind restarts them.
-            next_tick = now + period if now - next_tick > _LATE_RESYNC_PERIODS * period else next_tick + period
-            self._stream_setpoints()
-            if now >= next_heartbeat:
-                next_heartbeat = now + GCS_HEARTBEAT_PERIOD_S
-                for connection in self._connections:
-                    connection.send(heartbeat, None)
-            self._check_health()
-            self._commands.poll()
-            self._run_deferred()
-
-    def _stream_setpoints(self) -> None:
-        boot_ms = self._time_boot_ms()
+    def _stream_setpoints(self, now: float) -> None:
+        boot_ms = int((now - self._start_s) * 1000.0)
         with self._lock:
             due = [(sid, v) for sid, v in self._vehicles.items() if v.streaming and v.setpoint is not None]
-        stamp = time.monotonic()
         for system_id, vehicle in due:
             message = vehicle.setpoint
             assert message is not None
             message.time_boot_ms = boot_ms & 0xFFFFFFFF
-            if vehicle.connection.send(message, system_id):
-                vehicle.sent_setpoints += 1
-                if self.record_send_times:
-                    self.send_times_s.setdefault(system_id, []).append(stamp)
+            if vehicle.connection.send(message, system_id) and self.record_send_times:
+                self.send_times_s.setdefault(system_id, []).append(now)
 
-    def _check_health(self) -> None:
-        now = self._clock()
+    def _check_health(self, now: float) -> None:
         lost: list[int] = []
         with self._lock:
             for system_id, vehicle in self._vehicles.items():
@@ -490,10 +512,17 @@ class MavlinkLink:
         for system_id in lost:
             self._emit(LinkEventKind.LINK_LOST, system_id, heartbeat_timeout_s=self.config.heartbeat_timeout_s)
 
-    def _run_deferred(self) -> None:
-        now = self._clock()
+    def _step_offboard_sequences(self) -> None:
         with self._lock:
-            due = [fn for at, fn in self._deferred if at <= now]
-            self._deferred = [(at, fn) for at, fn in self._deferred if at > now]
-        for fn in due:
-            fn()
+            sequences = list(self._offboard_sequences)
+        now = self._clock()
+        for sequence in sequences:
+            sequence.step(now)
+        with self._lock:
+            self._offboard_sequences = [s for s in self._offboard_sequences if not s.done]
+
+
+def _hold_here(telemetry: VehicleTelemetry) -> MAV.MAVLink_message:
+    """A position target that holds the vehicle where it is (the warm-up stream when no setpoint was set)."""
+    yaw = float(yaw_from_quat(telemetry.quaternion))
+    return position_target(0, telemetry.system_id, telemetry.position_m, np.zeros(3), np.full(3, np.nan), yaw)
