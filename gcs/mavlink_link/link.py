@@ -3,7 +3,7 @@
 Threads: one reader per connection (`Connection`) ingests telemetry; one scheduler thread
 (`RealTimeLoop`) streams setpoints at `setpoint_rate_hz` on absolute deadlines, sends the GCS
 heartbeat at 1 Hz, checks link health, re-sends commands and steps the offboard sequences
-(`_OffboardSequence`). Everything crossing threads is guarded by one lock; events
+(`OffboardSequence`). Everything crossing threads is guarded by one lock; events
 (`LinkEvent`) go to subscribers, whose callbacks run in link threads and must be quick. Every
 time the link reads comes from its one injected clock, which must advance with real time (the
 link's timeouts are measured on it).
@@ -18,7 +18,7 @@ import time
 from collections.abc import Callable, Iterable
 from concurrent.futures import Future
 from dataclasses import dataclass, replace
-from typing import Any, Literal
+from typing import Literal
 
 import numpy as np
 from pydantic import Field
@@ -27,12 +27,12 @@ from gcs.geometry import yaw_from_quat
 from gcs.mavlink_link.commands import (
     DEFAULT_RETRIES,
     DEFAULT_RETRY_INTERVAL_S,
-    RESULT_SUPERSEDED,
     CommandResult,
     CommandTracker,
 )
 from gcs.mavlink_link.connection import Connection
 from gcs.mavlink_link.events import LinkEvent, LinkEventKind
+from gcs.mavlink_link.offboard import OffboardSequence
 from gcs.mavlink_link.protocol import (
     AUTOPILOT_COMPONENT_ID,
     FORCE_DISARM_MAGIC,
@@ -86,86 +86,8 @@ class _Vehicle:
     streaming: bool = False
     offboard_wanted: bool = False
     """We asked for OFFBOARD: the vehicle leaving it on its own is a failsafe (offboard_lost)."""
-    offboard: _OffboardSequence | None = None
+    offboard: OffboardSequence | None = None
     """The latest offboard sequence (cancelled by a new one, another mode, an e-stop or the end of the stream)."""
-
-
-class _OffboardSequence:
-    """One vehicle's way into OFFBOARD (see `MavlinkLink.start_offboard`), stepped by the link's scheduler.
-
-    After the warm-up it sends OFFBOARD requests until one is accepted, the vehicle refuses it
-    for good (UNSUPPORTED), `offboard_attempts` requests failed or the sequence is cancelled;
-    `result` resolves then. Only the scheduler thread calls `step`; `cancelled` is set under the
-    link's lock from any thread, and is seen when the next request is due or the pending one ends.
-    """
-
-    def __init__(self, link: MavlinkLink, vehicle: _Vehicle, now_s: float) -> None:
-        self._link = link
-        self._vehicle = vehicle
-        self.system_id = vehicle.telemetry.system_id
-        self.result: Future[CommandResult] = Future()
-        self.cancelled = False
-        self._requests = link.config.offboard_attempts
-        self._started_s = now_s
-        self._sent = 0
-        """Requests sent so far."""
-        self._next_request_s = now_s + link.config.offboard_warmup_s
-        self._pending: Future[CommandResult] | None = None
-
-    @property
-    def done(self) -> bool:
-        return self.result.done()
-
-    def step(self, now_s: float) -> None:
-        """Send the next request when it is due; handle the outcome of the pending one when it arrived."""
-        if self.done:
-            return
-        if self._pending is None:
-            if now_s >= self._next_request_s:
-                self._request(now_s)
-        elif self._pending.done():
-            outcome = self._pending.result()
-            self._pending = None
-            self._handle(outcome, now_s)
-
-    def _request(self, now_s: float) -> None:
-        with self._link._lock:
-            cancelled = self.cancelled
-            if not cancelled:
-                self._vehicle.offboard_wanted = True
-        if cancelled:
-            superseded = CommandResult(
-                self.system_id, MAV.MAV_CMD_DO_SET_MODE, RESULT_SUPERSEDED, self._sent, now_s - self._started_s
-            )
-            self.result.set_result(superseded)
-            return
-        self._sent += 1
-        self._pending = self._link.set_mode(self.system_id, OFFBOARD)
-
-    def _handle(self, outcome: CommandResult, now_s: float) -> None:
-        if outcome.accepted:
-            self._emit(LinkEventKind.OFFBOARD_ACCEPTED, outcome)
-            self.result.set_result(outcome)
-            return
-        with self._link._lock:
-            current = not self.cancelled
-            if current:
-                self._vehicle.offboard_wanted = False
-        if not current or outcome.result == RESULT_SUPERSEDED:
-            self.result.set_result(outcome)
-            return
-        if self._sent >= self._requests or outcome.result == MAV.MAV_RESULT_UNSUPPORTED:
-            self._emit(LinkEventKind.OFFBOARD_FAILED, outcome)
-            self.result.set_result(outcome)
-            return
-        wait_s = self._link.config.offboard_retry_interval_s
-        self._emit(LinkEventKind.OFFBOARD_RETRY, outcome, retry_in_s=wait_s)
-        self._next_request_s = now_s + wait_s
-
-    def _emit(self, kind: LinkEventKind, outcome: CommandResult, retry_in_s: float = math.nan) -> None:
-        self._link._emit(
-            kind, self.system_id, result=outcome, request=self._sent, requests=self._requests, retry_in_s=retry_in_s
-        )
 
 
 class MavlinkLink:
@@ -184,7 +106,7 @@ class MavlinkLink:
         self._vehicles: dict[int, _Vehicle] = {}
         self._connections: list[Connection] = []
         self._subscribers: list[Callable[[LinkEvent], None]] = []
-        self._offboard_sequences: list[_OffboardSequence] = []
+        self._offboard_sequences: list[OffboardSequence] = []
         self._commands = CommandTracker(self._send_to, clock)
         self._signing_key = bytes.fromhex(self.config.signing_key_hex) if self.config.signing_key_hex else None
         self._scheduler = RealTimeLoop(
@@ -239,16 +161,12 @@ class MavlinkLink:
         """Call `callback(event)` for every event (in a link thread)."""
         self._subscribers.append(callback)
 
-    def _emit(self, kind: LinkEventKind, system_id: int, **fields: Any) -> None:
-        self._publish([LinkEvent(kind, system_id, self._clock(), **fields)])
-
-    def _publish(self, events: Iterable[LinkEvent]) -> None:
-        for event in events:
-            for callback in list(self._subscribers):
-                try:
-                    callback(event)
-                except Exception:
-                    log.exception("link event subscriber failed on %s", event)
+    def _publish(self, event: LinkEvent) -> None:
+        for callback in list(self._subscribers):
+            try:
+                callback(event)
+            except Exception:
+                log.exception("link event subscriber failed on %s", event)
 
     # ----- telemetry -----
     def system_ids(self) -> list[int]:
@@ -297,7 +215,8 @@ class MavlinkLink:
             return
         if name == "COMMAND_ACK":
             self._commands.on_ack(message.get_srcSystem(), message)
-        self._publish(events)
+        for event in events:
+            self._publish(event)
 
     def _ingest(self, message: MAV.MAVLink_message, connection: Connection, now: float) -> list[LinkEvent] | None:
         """Apply one vehicle message (under the lock): the events it causes, None from an unknown vehicle."""
@@ -402,7 +321,17 @@ class MavlinkLink:
                 vehicle.setpoint = _hold_here(vehicle.telemetry)
             vehicle.streaming = True
             self._cancel_offboard(system_id, still_wanted=True)
-            sequence = _OffboardSequence(self, vehicle, self._clock())
+            sequence = OffboardSequence(
+                system_id,
+                self._clock(),
+                warmup_s=self.config.offboard_warmup_s,
+                requests=self.config.offboard_attempts,
+                retry_interval_s=self.config.offboard_retry_interval_s,
+                lock=self._lock,
+                vehicle=vehicle,
+                send_request=lambda: self.set_mode(system_id, OFFBOARD),
+                publish=self._publish,
+            )
             vehicle.offboard = sequence
             self._offboard_sequences.append(sequence)
         return sequence.result
@@ -414,7 +343,7 @@ class MavlinkLink:
             if vehicle is None:
                 return
             if vehicle.offboard is not None:
-                vehicle.offboard.cancelled = True
+                vehicle.offboard.cancel()
             if not still_wanted:
                 vehicle.offboard_wanted = False
 
@@ -509,8 +438,9 @@ class MavlinkLink:
                 if telemetry.link_ok and now - telemetry.heartbeat_time_s > self.config.heartbeat_timeout_s:
                     telemetry.link_ok = False
                     lost.append(system_id)
+        timeout_s = self.config.heartbeat_timeout_s
         for system_id in lost:
-            self._emit(LinkEventKind.LINK_LOST, system_id, heartbeat_timeout_s=self.config.heartbeat_timeout_s)
+            self._publish(LinkEvent(LinkEventKind.LINK_LOST, system_id, now, heartbeat_timeout_s=timeout_s))
 
     def _step_offboard_sequences(self) -> None:
         with self._lock:
