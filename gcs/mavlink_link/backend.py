@@ -22,7 +22,6 @@ import threading
 from collections import deque
 from collections.abc import Sequence
 from concurrent.futures import Future
-from typing import Literal
 
 import numpy as np
 
@@ -33,7 +32,7 @@ from gcs.mavlink_link.commands import CommandResult
 from gcs.mavlink_link.events import LinkEvent, LinkEventKind
 from gcs.mavlink_link.link import MavlinkLink
 from gcs.mavlink_link.protocol import AUTO_LAND, MAV, OFFBOARD
-from gcs.mavlink_link.setpoints import ThrustScale
+from gcs.mavlink_link.setpoints import SetpointKind, ThrustScale
 from gcs.types import AttitudeTarget, QuadState, TrajectorySample
 
 COMMAND_HISTORY = 200
@@ -65,7 +64,7 @@ class MavlinkBackend(AgentBackend):
         link: MavlinkLink,
         system_ids: Sequence[int],
         *,
-        setpoints: Literal["position", "attitude"] = "position",
+        setpoints: SetpointKind = "position",
         thrust_scale: ThrustScale | None = None,
         own_link: bool = False,
         initial_positions_m: np.ndarray | None = None,
@@ -157,18 +156,26 @@ class MavlinkBackend(AgentBackend):
         _, rotation = attitude_from_acceleration(reference.acceleration, np.nan_to_num(reference.yaw))
         return reference.acceleration - rotor_drag_acceleration(rotation, self.drag_1_s, reference.velocity)
 
-    def send_setpoints(self, attitude: AttitudeTarget, reference: TrajectorySample, mode: np.ndarray) -> None:
+    def send_setpoints(
+        self,
+        attitude: AttitudeTarget,
+        reference: TrajectorySample,
+        mode: np.ndarray,
+        *,
+        kind: SetpointKind | None = None,
+    ) -> None:
+        """Stream each agent's setpoint by its motor mode and ask flying agents' vehicles for OFFBOARD.
+
+        `kind` ("position" or "attitude") overrides the configured `setpoints` for this call; only
+        flying agents get attitude targets, the others a position target from the reference.
+        """
+        kind = self.setpoints if kind is None else kind
+        if kind == "attitude" and self.thrust_scale is None:
+            raise ValueError("attitude setpoints need a thrust_scale (vehicle max thrust or hover throttle)")
         snapshots = self.link.snapshots()
-        acceleration = self.feedforward_acceleration(reference) if self.setpoints == "position" else None
+        acceleration = self.feedforward_acceleration(reference) if kind == "position" else reference.acceleration
         mode = np.asarray(mode)
-        fresh = (mode == MotorMode.FLY) & (self._previous_mode != MotorMode.FLY)
-        self._previous_mode = mode.astype(np.int8).copy()
-        if fresh.any():  # flown anew (take-off, or an operator command after the vehicle took over)
-            with self._lock:
-                self._vehicle_took_over[fresh] = False
-                self._offboard_requested[fresh] = False
-                for index in np.flatnonzero(fresh):
-                    self._offboard_text[index] = ""
+        self._note_fresh_flights(mode)
         for i, system_id in enumerate(self.system_ids):
             snap = snapshots.get(system_id)
             if snap is None or not snap.link_ok:
@@ -176,20 +183,42 @@ class MavlinkBackend(AgentBackend):
             if mode[i] == MotorMode.OFF:
                 self.link.stop_setpoint_stream(system_id)
                 continue
-            if self.setpoints == "attitude" and mode[i] == MotorMode.FLY:
-                assert self.thrust_scale is not None
-                thrust = float(self.thrust_scale.normalise(attitude.thrust[i]))
-                self.link.set_attitude_target(system_id, attitude.quaternion[i], thrust, attitude.body_rates[i])
+            if kind == "attitude" and mode[i] == MotorMode.FLY:
+                self._send_attitude(i, attitude)
             else:
-                yaw = float(reference.yaw[i]) if math.isfinite(float(reference.yaw[i])) else math.nan
-                feedforward = reference.acceleration[i] if acceleration is None else acceleration[i]
-                self.link.set_position_target(system_id, reference.position[i], reference.velocity[i], feedforward, yaw)
+                self._send_position(i, reference, acceleration[i])
             if mode[i] == MotorMode.FLY and snap.armed and snap.mode != OFFBOARD:
-                with self._lock:
-                    request = not self._offboard_requested[i] and not self._vehicle_took_over[i]
-                    self._offboard_requested[i] |= request
-                if request:
-                    self._track(self.link.start_offboard(system_id))
+                self._request_offboard(i)
+
+    def _note_fresh_flights(self, mode: np.ndarray) -> None:
+        """Agents flown anew (take-off, or an operator command after the vehicle took over) may ask for OFFBOARD."""
+        fresh = (mode == MotorMode.FLY) & (self._previous_mode != MotorMode.FLY)
+        self._previous_mode = mode.astype(np.int8).copy()
+        if fresh.any():
+            with self._lock:
+                self._vehicle_took_over[fresh] = False
+                self._offboard_requested[fresh] = False
+                for index in np.flatnonzero(fresh):
+                    self._offboard_text[index] = ""
+
+    def _send_attitude(self, index: int, attitude: AttitudeTarget) -> None:
+        assert self.thrust_scale is not None
+        thrust = float(self.thrust_scale.normalise(attitude.thrust[index]))
+        quaternion, rates = attitude.quaternion[index], attitude.body_rates[index]
+        self.link.set_attitude_target(self.system_ids[index], quaternion, thrust, rates)
+
+    def _send_position(self, index: int, reference: TrajectorySample, acceleration_m_s2: np.ndarray) -> None:
+        yaw = float(reference.yaw[index]) if math.isfinite(float(reference.yaw[index])) else math.nan
+        position, velocity = reference.position[index], reference.velocity[index]
+        self.link.set_position_target(self.system_ids[index], position, velocity, acceleration_m_s2, yaw)
+
+    def _request_offboard(self, index: int) -> None:
+        """Start an offboard sequence unless one was asked for or the vehicle took over since the agent flew."""
+        with self._lock:
+            request = not self._offboard_requested[index] and not self._vehicle_took_over[index]
+            self._offboard_requested[index] |= request
+        if request:
+            self._track(self.link.start_offboard(self.system_ids[index]))
 
     def status_reasons(self) -> list[str]:
         """Per agent, why its vehicle is not (yet) in OFFBOARD: refused requests, retries, giving up."""

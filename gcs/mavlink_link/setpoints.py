@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 
@@ -25,6 +26,9 @@ from gcs.mavlink_link.protocol import (
     MAV,
 )
 from gcs.types import GRAVITY_M_S2
+
+SetpointKind = Literal["position", "attitude"]
+"""What a vehicle is streamed: SET_POSITION_TARGET_LOCAL_NED or SET_ATTITUDE_TARGET."""
 
 
 @dataclass(frozen=True, slots=True)

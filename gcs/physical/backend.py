@@ -162,24 +162,20 @@ class PhysicalBackend(AgentBackend):
 
     def send_setpoints(self, attitude: AttitudeTarget, reference: TrajectorySample, mode: np.ndarray) -> None:
         held = self.held & (mode == MotorMode.FLY)
-        if held.any():
-            rows = held[:, None]
-            reference = TrajectorySample(
-                position=np.where(rows, self._hold_m, reference.position),
-                velocity=np.where(rows, 0.0, reference.velocity),
-                acceleration=np.where(rows, 0.0, reference.acceleration),
-                yaw=reference.yaw,
-                yaw_rate=np.where(held, 0.0, reference.yaw_rate),
-                jerk=np.where(rows, 0.0, reference.jerk),
-            )
-            if self.mavlink.setpoints == "attitude":  # our attitude output follows the moving reference: hold
-                self.mavlink.setpoints = "position"
-                try:
-                    self.mavlink.send_setpoints(attitude, reference, mode)
-                finally:
-                    self.mavlink.setpoints = "attitude"
-                return
-        self.mavlink.send_setpoints(attitude, reference, mode)
+        if not held.any():
+            self.mavlink.send_setpoints(attitude, reference, mode)
+            return
+        rows = held[:, None]
+        hold = TrajectorySample(
+            position=np.where(rows, self._hold_m, reference.position),
+            velocity=np.where(rows, 0.0, reference.velocity),
+            acceleration=np.where(rows, 0.0, reference.acceleration),
+            yaw=reference.yaw,
+            yaw_rate=np.where(held, 0.0, reference.yaw_rate),
+            jerk=np.where(rows, 0.0, reference.jerk),
+        )
+        # Position targets for all: an attitude output would follow the moving reference, not the hold.
+        self.mavlink.send_setpoints(attitude, hold, mode, kind="position")
 
     def arm(self, mask: np.ndarray) -> None:
         self.mavlink.arm(mask)

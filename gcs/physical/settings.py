@@ -10,6 +10,7 @@ from typing import Annotated, Literal
 from pydantic import Field
 
 from gcs.mavlink_link.link import LinkConfig
+from gcs.mavlink_link.setpoints import SetpointKind
 from gcs.mocap.emulator import MocapEmulatorConfig
 from gcs.vehicle import StrictModel
 
@@ -77,7 +78,7 @@ class PhysicalSettings(StrictModel):
     """Per physical (mavlink) agent; empty = system ids 1..N, rigid bodies phys-<id>, URL auto."""
     link: LinkConfig = LinkConfig()
     """Link settings (heartbeat timeout, setpoint rate, e-stop level, mocap message); `connections` unused."""
-    setpoints: Literal["position", "attitude"] = "position"
+    setpoints: SetpointKind = "position"
     attitude_gains: dict[str, str] = Field(default_factory=lambda: {"rpt": "rpt_mavlink"})
     """Attitude setpoints: controller name -> gains preset (configs/controllers/) for the physical agents.
     Their loop closes through mocap, the link and the autopilot (~65 ms emulated), which the virtual
