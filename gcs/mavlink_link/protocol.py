@@ -24,21 +24,16 @@ GCS_COMPONENT_ID = mavlink.MAV_COMP_ID_MISSIONPLANNER
 AUTOPILOT_COMPONENT_ID = mavlink.MAV_COMP_ID_AUTOPILOT1
 FORCE_DISARM_MAGIC = 21196
 """COMPONENT_ARM_DISARM param2 that disarms even in flight (PX4 kill)."""
-MAVLINK_HEADER_MARKERS = (mavlink.PROTOCOL_MARKER_V1, mavlink.PROTOCOL_MARKER_V2)
 
 # SET_POSITION_TARGET_LOCAL_NED type_mask bits (1 = ignore the field).
 IGNORE_POSITION = 0b0000_0000_0111
 IGNORE_VELOCITY = 0b0000_0011_1000
 IGNORE_ACCELERATION = 0b0001_1100_0000
-FORCE_SETPOINT = 0b0010_0000_0000
 IGNORE_YAW = 0b0100_0000_0000
 IGNORE_YAW_RATE = 0b1000_0000_0000
-POSITION_VELOCITY_ACCELERATION_YAW_MASK = IGNORE_YAW_RATE
-"""type_mask 2048: position + velocity + acceleration + yaw, yaw rate ignored."""
 
 # SET_ATTITUDE_TARGET type_mask bits.
 ATTITUDE_IGNORE_BODY_RATES = 0b0000_0111
-ATTITUDE_IGNORE_THRUST = 0b0100_0000
 ATTITUDE_IGNORE_ATTITUDE = 0b1000_0000
 
 
@@ -73,16 +68,7 @@ PX4_MODES = (
     MANUAL, ALTCTL, POSCTL, AUTO_READY, AUTO_TAKEOFF, AUTO_LOITER, AUTO_MISSION, AUTO_RTL, AUTO_LAND, ACRO,
     OFFBOARD, STABILIZED,
 )  # fmt: skip
-_BY_NAME = {m.name: m for m in PX4_MODES}
 _BY_NUMBERS = {(m.main, m.sub): m for m in PX4_MODES}
-
-
-def mode_by_name(name: str) -> Px4Mode:
-    """The PX4 mode called `name` ("OFFBOARD", "AUTO.LAND", ...)."""
-    try:
-        return _BY_NAME[name.upper()]
-    except KeyError:
-        raise ValueError(f"unknown PX4 mode {name!r}; known: {', '.join(_BY_NAME)}") from None
 
 
 def mode_from_numbers(main: int, sub: int) -> Px4Mode | None:

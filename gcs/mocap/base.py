@@ -8,9 +8,6 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
-from pydantic import Field
-
-from gcs.vehicle import StrictModel
 
 
 @dataclass(frozen=True, slots=True)
@@ -38,21 +35,6 @@ class MocapEvent:
 
 
 PoseHandler = Callable[[MocapPose], None]
-
-
-class MocapConfig(StrictModel):
-    """Which backend, and which rigid body is which agent."""
-
-    backend: str = "udp"
-    """motioncapture type (vicon, optitrack, qualisys, vrpn, mock) or `udp`."""
-    hostname: str = "127.0.0.1"
-    port: int = Field(default=0, ge=0, le=65535)
-    """UDP pose stream port (udp backend)."""
-    rigid_bodies: dict[str, int] = Field(default_factory=dict)
-    """Rigid-body name -> agent id."""
-    dropout_timeout_s: float = Field(default=0.3, gt=0.0)
-    """No pose for this long -> a dropout event (the agent holds) [s]."""
-    connect_timeout_s: float = Field(default=5.0, gt=0.0)
 
 
 class MocapSource(ABC):

@@ -16,7 +16,6 @@ from gcs.vehicle import StrictModel
 
 AUTO_URL = "auto"
 """A physical agent's URL when the emulator is started: a shared loopback port chosen at start."""
-MOCAP_BACKENDS = ("emulator", "udp", "vicon", "optitrack", "qualisys", "vrpn", "mock")
 
 
 class PhysicalAgentConfig(StrictModel):

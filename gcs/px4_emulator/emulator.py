@@ -12,7 +12,6 @@ Faults (latency, packet loss, link drop, uplink drop) are injected at the socket
 from __future__ import annotations
 
 import heapq
-import inspect
 import logging
 import queue
 import selectors
@@ -20,7 +19,6 @@ import socket
 import threading
 import time
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 from pydantic import Field
@@ -52,7 +50,6 @@ BATTERY_DRAIN_PER_S = 1.0 / 420.0
 MAX_TILT_RAD = 0.7854
 """MPC_TILTMAX_AIR, 45 degrees [rad]."""
 _RECEIVE_POLL_S = 0.1
-_INNER_LOOP_TAKES_PARAMS = "params" in inspect.signature(inner_loop_step).parameters
 
 
 class EmulatorConfig(StrictModel):
@@ -320,12 +317,11 @@ class VehicleEmulator:
             sim.step(command, steps)
             return
         # The motors of some vehicles are stopped: run the inner loop here and zero their rotors.
-        extra: dict[str, Any] = {"params": sim.params} if _INNER_LOOP_TAKES_PARAMS else {}
         for _ in range(steps):
             state = sim.state
             rotor_command, self._loop_state = inner_loop_step(
                 state.quaternion, state.body_rates, command, self._loop_state, sim.dt,
-                gains=sim.gains, landed=sim.landed, **extra,
+                gains=sim.gains, landed=sim.landed,
             )  # fmt: skip
             rotor_command[off] = 0.0
             sim.step_rotor_speeds(rotor_command, 1)
