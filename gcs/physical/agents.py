@@ -42,6 +42,7 @@ class PhysicalAgents:
         backend: the agents' backend.
         rig: the emulated rig once started (None for real drones).
         mocap: the mocap source once started.
+        clock: monotonic time [s], the one the link and the mocap sources stamp with.
     """
 
     settings: PhysicalSettings
@@ -59,7 +60,7 @@ class PhysicalAgents:
 
     def start(self) -> None:
         """Bind sockets, start threads (and the rig), wait for every vehicle (TimeoutError if one is missing)."""
-        began = time.monotonic()
+        began = self.clock()
         s = self.settings
         link = self.link
         link.start()
@@ -68,25 +69,7 @@ class PhysicalAgents:
         self.mocap.start()
         self.backend.resources.append(self.mocap.close)
         if s.emulate:
-            port = link.connections[0].local_port
-            if port is None:
-                raise RuntimeError("the MAVLink link has no local UDP port for the emulator to send to")
-            mocap_port = self.mocap.port if isinstance(self.mocap, UdpPoseSource) else s.mocap.port
-            emulator = EmulatorConfig(
-                count=len(self.agents),
-                base_port=port,
-                shared_port=True,
-                system_id_base=self.agents[0].system_id,
-                vehicle=s.emulator.vehicle,
-                apply_effects=s.emulator.apply_effects,
-                physics_rate_hz=s.emulator.physics_rate_hz,
-                start_positions_m=[tuple(float(v) for v in row) for row in self.start_positions_m],  # type: ignore[misc]
-                params=s.emulator.params,
-            )
-            self.rig = EmulatedRig(
-                emulator, s.mocap.emulator, s.mocap.hostname, mocap_port, [a.rigid_body for a in self.agents],
-                in_process=s.emulator.in_process,
-            )  # fmt: skip
+            self.rig = self._start_rig(self.mocap)
             self.backend.resources.append(self.rig.close)
             timeout = s.emulator.startup_timeout_s
         else:
@@ -98,7 +81,30 @@ class PhysicalAgents:
             if s.emulate:
                 raise TimeoutError(f"emulated vehicles did not start: {message}")
             logger.warning("%s; they show as link_lost until they answer", message)
-        self.started_in_s = time.monotonic() - began
+        self.started_in_s = self.clock() - began
+
+    def _start_rig(self, mocap: MocapSource) -> EmulatedRig:
+        """The emulated vehicles, sending to the link's port, and the emulated mocap, sending to `mocap`."""
+        s = self.settings
+        port = self.link.connections[0].local_port
+        if port is None:
+            raise RuntimeError("the MAVLink link has no local UDP port for the emulator to send to")
+        mocap_port = mocap.port if isinstance(mocap, UdpPoseSource) else s.mocap.port
+        emulator = EmulatorConfig(
+            count=len(self.agents),
+            base_port=port,
+            shared_port=True,
+            system_id_base=self.agents[0].system_id,
+            vehicle=s.emulator.vehicle,
+            apply_effects=s.emulator.apply_effects,
+            physics_rate_hz=s.emulator.physics_rate_hz,
+            start_positions_m=[tuple(float(v) for v in row) for row in self.start_positions_m],  # type: ignore[misc]
+            params=s.emulator.params,
+        )
+        return EmulatedRig(
+            emulator, s.mocap.emulator, s.mocap.hostname, mocap_port, [a.rigid_body for a in self.agents],
+            in_process=s.emulator.in_process,
+        )  # fmt: skip
 
     def _mocap_source(self) -> MocapSource:
         m = self.settings.mocap
