@@ -1,5 +1,7 @@
 """`RealTimeLoop`: a thread that calls one function at a fixed rate on absolute deadlines.
 
+The link's setpoint scheduler and the PX4 emulator's control loop are both one.
+
 It runs on the real monotonic clock (it sleeps until its deadlines); what it calls keeps its
 own clock. Absolute deadlines keep the average rate exact; only a loop far behind restarts them.
 """
@@ -15,7 +17,7 @@ from collections.abc import Callable
 log = logging.getLogger(__name__)
 
 LATE_RESYNC_PERIODS = 5
-"""A loop more than this many periods late restarts its deadlines instead of bursting."""
+"""A loop more than this many periods late restarts its deadlines instead of bursting (default)."""
 REALTIME_PRIORITY = 50
 """SCHED_FIFO priority of the thread when `realtime_priority` is on."""
 JOIN_TIMEOUT_S = 2.0
@@ -29,15 +31,25 @@ class RealTimeLoop:
         period_s: the period [s].
         name: the thread's name.
         realtime_priority: run the thread with SCHED_FIFO (Linux, needs CAP_SYS_NICE); ignored if refused.
+        resync_periods: a loop more than this many periods late restarts its deadlines.
     """
 
     def __init__(
-        self, tick: Callable[[], None], period_s: float, *, name: str, realtime_priority: bool = False
+        self,
+        tick: Callable[[], None],
+        period_s: float,
+        *,
+        name: str,
+        realtime_priority: bool = False,
+        resync_periods: int = LATE_RESYNC_PERIODS,
     ) -> None:
         self._tick = tick
         self.period_s = period_s
         self.name = name
         self.realtime_priority = realtime_priority
+        self.resync_periods = resync_periods
+        self.overruns = 0
+        """Periods that began more than one period late."""
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
 
@@ -68,5 +80,8 @@ class RealTimeLoop:
             if now < next_tick:
                 time.sleep(next_tick - now)
                 continue
-            next_tick = now + period if now - next_tick > LATE_RESYNC_PERIODS * period else next_tick + period
+            late_s = now - next_tick
+            if late_s > period:
+                self.overruns += 1
+            next_tick = now + period if late_s > self.resync_periods * period else next_tick + period
             self._tick()

@@ -27,6 +27,7 @@ from gcs.control.base import attitude_target_from_acceleration
 from gcs.geometry import quat_from_yaw, yaw_from_quat
 from gcs.mavlink_link.connection import ConnectionStats, FrameDecoder
 from gcs.mavlink_link.protocol import AUTOPILOT_COMPONENT_ID, MAV, new_codec, pack
+from gcs.mavlink_link.scheduler import RealTimeLoop
 from gcs.px4_emulator.control import Px4PositionGains, position_control
 from gcs.px4_emulator.telemetry import (
     STREAM_PERIODS_S,
@@ -50,6 +51,8 @@ BATTERY_DRAIN_PER_S = 1.0 / 420.0
 MAX_TILT_RAD = 0.7854
 """MPC_TILTMAX_AIR, 45 degrees [rad]."""
 _RECEIVE_POLL_S = 0.1
+_RESYNC_PERIODS = 11
+"""The control loop restarts its deadlines when it is more than this many periods late."""
 
 
 class EmulatorConfig(StrictModel):
@@ -140,7 +143,10 @@ class VehicleEmulator:
         self._out_seq = 0
         self._rng = np.random.default_rng(cfg.seed)
         self._stop = threading.Event()
-        self._threads: list[threading.Thread] = []
+        self._receiver: threading.Thread | None = None
+        self._loop = RealTimeLoop(
+            self._control_tick, 1.0 / cfg.control_rate_hz, name="sitl-loop", resync_periods=_RESYNC_PERIODS
+        )
         self._t0 = time.monotonic()
         self._steps_done = 0
         self._next_stream = dict.fromkeys(STREAM_PERIODS_S, 0.0)
@@ -148,25 +154,29 @@ class VehicleEmulator:
         self._loop_state = InnerLoopState.initial(self.simulator.state.body_rates)
         self.lock = threading.Lock()
         """Held while the loop updates the state; take it to read `simulator`/`behaviours` consistently."""
-        self.tick_overruns = 0
 
     # ----- lifecycle -----
     @property
     def local_ports(self) -> list[int]:
         return [int(e.sock.getsockname()[1]) for e in self.endpoints]
 
+    @property
+    def tick_overruns(self) -> int:
+        """Control ticks that began more than one period late."""
+        return self._loop.overruns
+
     def start(self) -> VehicleEmulator:
         self._t0 = time.monotonic()
-        for target, name in ((self._receive_loop, "sitl-rx"), (self._control_loop, "sitl-loop")):
-            thread = threading.Thread(target=target, name=name, daemon=True)
-            thread.start()
-            self._threads.append(thread)
+        self._receiver = threading.Thread(target=self._receive_loop, name="sitl-rx", daemon=True)
+        self._receiver.start()
+        self._loop.start()
         return self
 
     def close(self) -> None:
         self._stop.set()
-        for thread in self._threads:
-            thread.join(timeout=2.0)
+        self._loop.close()
+        if self._receiver is not None:
+            self._receiver.join(timeout=2.0)
         for endpoint in self.endpoints:
             endpoint.sock.close()
         self._selector.close()
@@ -237,24 +247,12 @@ class VehicleEmulator:
             self._transmit(self.endpoints[index], data)
 
     # ----- the loop -----
-    def _control_loop(self) -> None:
-        period = 1.0 / self.config.control_rate_hz
-        next_tick = time.monotonic()
-        while not self._stop.is_set():
-            now = time.monotonic()
-            if now < next_tick:
-                time.sleep(next_tick - now)
-                continue
-            if now - next_tick > period:
-                self.tick_overruns += 1
-            next_tick += period
-            if now - next_tick > 10 * period:
-                next_tick = now + period
-            try:
-                with self.lock:
-                    self._tick(self.now_s(), period)
-            except Exception:
-                log.exception("emulator tick failed")
+    def _control_tick(self) -> None:
+        try:
+            with self.lock:
+                self._tick(self.now_s(), self._loop.period_s)
+        except Exception:  # one bad tick must not stop the vehicles
+            log.exception("emulator tick failed")
 
     def _tick(self, now_s: float, period_s: float) -> None:
         self._drain_inbox(now_s)
