@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import math
 import threading
 from abc import ABC, abstractmethod
 from collections.abc import Callable
 from dataclasses import dataclass
+from enum import StrEnum
 
 import numpy as np
 
@@ -23,15 +25,27 @@ class MocapPose:
     time_s: float
 
 
+class MocapEventKind(StrEnum):
+    DROPOUT = "dropout"
+    """No pose for longer than the timeout: the agent must hold."""
+    RESTORED = "restored"
+
+
 @dataclass(frozen=True, slots=True)
 class MocapEvent:
-    """`dropout` (no pose for longer than the timeout: the agent must hold) or `restored`."""
+    """A dropout of `rigid_body` (agent `agent_id`) or its end, at `time_s` [s]."""
 
-    kind: str
+    kind: MocapEventKind
     agent_id: int
     rigid_body: str
     time_s: float
-    detail: str = ""
+    silence_s: float = math.nan
+    """dropout: how long no pose had come [s]."""
+
+    @property
+    def detail(self) -> str:
+        """The event as text for the operator."""
+        return f"no mocap pose for {self.silence_s:.2f} s" if self.kind == MocapEventKind.DROPOUT else ""
 
 
 PoseHandler = Callable[[MocapPose], None]
@@ -97,9 +111,8 @@ class DropoutMonitor:
                 silent = pose is None or now - pose.time_s > self.dropout_timeout_s
                 if silent and agent not in self._dropped and pose is not None:
                     self._dropped.add(agent)
-                    age = now - pose.time_s
-                    events.append(MocapEvent("dropout", agent, name, now, f"no mocap pose for {age:.2f} s"))
+                    events.append(MocapEvent(MocapEventKind.DROPOUT, agent, name, now, silence_s=now - pose.time_s))
                 elif not silent and agent in self._dropped:
                     self._dropped.discard(agent)
-                    events.append(MocapEvent("restored", agent, name, now))
+                    events.append(MocapEvent(MocapEventKind.RESTORED, agent, name, now))
         return events

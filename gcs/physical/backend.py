@@ -26,7 +26,7 @@ from gcs.mavlink_link.backend import MavlinkBackend
 from gcs.mavlink_link.commands import CommandResult
 from gcs.mavlink_link.events import LinkEvent, LinkEventKind
 from gcs.mavlink_link.protocol import MAV, OFFBOARD
-from gcs.mocap.base import DropoutMonitor, MocapPose
+from gcs.mocap.base import DropoutMonitor, MocapEventKind, MocapPose
 from gcs.types import AttitudeTarget, QuadState, TrajectorySample
 
 RATE_WINDOW_S = 2.0
@@ -143,22 +143,26 @@ class PhysicalBackend(AgentBackend):
         base = self.mavlink.telemetry()
         position = base.state.position.copy()
         quaternion = base.state.quaternion.copy()
-        for event in self.monitor.check():
-            index = event.agent_id
-            if event.kind == "dropout":
-                self.held[index] = True
-                self.dropouts += 1
-                self._hold_m[index] = position[index]
-                self._dropout_text[index] = f"mocap dropout ({event.detail}): holding position"
-            elif event.kind == "restored":
-                self.held[index] = False
-                self._dropout_text[index] = ""
+        self._follow_dropouts(position)
         for index, pose in self.monitor.latest_poses().items():
             if not self.held[index]:
                 position[index] = pose.position_m
                 quaternion[index] = pose.quaternion
         state = QuadState(position, base.state.velocity, quaternion, base.state.body_rates, base.state.rotor_speeds)
         return Telemetry(state, base.on_ground, base.link_ok, base.motors_off, base.motors_off_at_s, base.autopilot)
+
+    def _follow_dropouts(self, position_m: np.ndarray) -> None:
+        """Hold an agent whose mocap went silent where it is (`position_m`, (N, 3)) until its poses return."""
+        for event in self.monitor.check():
+            index = event.agent_id
+            if event.kind == MocapEventKind.DROPOUT:
+                self.held[index] = True
+                self.dropouts += 1
+                self._hold_m[index] = position_m[index]
+                self._dropout_text[index] = f"mocap dropout ({event.detail}): holding position"
+            elif event.kind == MocapEventKind.RESTORED:
+                self.held[index] = False
+                self._dropout_text[index] = ""
 
     def send_setpoints(self, attitude: AttitudeTarget, reference: TrajectorySample, mode: np.ndarray) -> None:
         held = self.held & (mode == MotorMode.FLY)
