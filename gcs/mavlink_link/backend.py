@@ -13,8 +13,6 @@ is asked to fly. A vehicle that leaves OFFBOARD on its own (a failsafe) is not a
 agent reports what the autopilot does (`Telemetry.autopilot`: holding, landing), the station
 follows it (MotorMode.AUTOPILOT) and the next operator command that flies the agent asks for
 OFFBOARD again; so does a sequence whose requests all failed (the reason is in `status_reasons`).
-Vehicle-side events (failsafe, status text, link loss) are kept in `events` for the station
-and the UI.
 """
 
 from __future__ import annotations
@@ -24,7 +22,6 @@ import threading
 from collections import deque
 from collections.abc import Sequence
 from concurrent.futures import Future
-from typing import Literal
 
 import numpy as np
 
@@ -32,12 +29,14 @@ from gcs.agents.backend import AgentBackend, Autopilot, MotorMode, Telemetry
 from gcs.control.rpt import rotor_drag_acceleration
 from gcs.geometry import attitude_from_acceleration
 from gcs.mavlink_link.commands import CommandResult
-from gcs.mavlink_link.link import LinkEvent, MavlinkLink
+from gcs.mavlink_link.events import LinkEvent, LinkEventKind
+from gcs.mavlink_link.link import MavlinkLink
 from gcs.mavlink_link.protocol import AUTO_LAND, MAV, OFFBOARD
-from gcs.mavlink_link.setpoints import ThrustScale
+from gcs.mavlink_link.setpoints import SetpointKind, ThrustScale
 from gcs.types import AttitudeTarget, QuadState, TrajectorySample
 
-EVENT_HISTORY = 200
+COMMAND_HISTORY = 200
+"""Command results kept in `command_results`."""
 
 
 class MavlinkBackend(AgentBackend):
@@ -65,7 +64,7 @@ class MavlinkBackend(AgentBackend):
         link: MavlinkLink,
         system_ids: Sequence[int],
         *,
-        setpoints: Literal["position", "attitude"] = "position",
+        setpoints: SetpointKind = "position",
         thrust_scale: ThrustScale | None = None,
         own_link: bool = False,
         initial_positions_m: np.ndarray | None = None,
@@ -89,8 +88,7 @@ class MavlinkBackend(AgentBackend):
         self._last_position = np.zeros((n, 3))
         if initial_positions_m is not None:
             self._last_position[:] = np.asarray(initial_positions_m, dtype=float).reshape(n, 3)
-        self.events: deque[LinkEvent] = deque(maxlen=EVENT_HISTORY)
-        self.command_results: deque[CommandResult] = deque(maxlen=EVENT_HISTORY)
+        self.command_results: deque[CommandResult] = deque(maxlen=COMMAND_HISTORY)
         self._lock = threading.Lock()
         self._index = {s: i for i, s in enumerate(self.system_ids)}
         link.subscribe(self._on_event)
@@ -103,19 +101,18 @@ class MavlinkBackend(AgentBackend):
         index = self._index.get(event.system_id)
         if index is None:
             return
-        self.events.append(event)
         with self._lock:
-            if event.kind in ("offboard_lost", "disarmed", "link_lost"):
+            if event.kind in (LinkEventKind.OFFBOARD_LOST, LinkEventKind.DISARMED, LinkEventKind.LINK_LOST):
                 self._offboard_requested[index] = False
-            if event.kind in ("offboard_lost", "offboard_failed"):
+            if event.kind in (LinkEventKind.OFFBOARD_LOST, LinkEventKind.OFFBOARD_FAILED):
                 self._vehicle_took_over[index] = True
-            if event.kind == "offboard_retry":
+            if event.kind == LinkEventKind.OFFBOARD_RETRY:
                 self._offboard_text[index] = event.detail
-            elif event.kind == "offboard_failed":
+            elif event.kind == LinkEventKind.OFFBOARD_FAILED:
                 self._offboard_text[index] = (
                     f"{event.detail}: gave up; take off, land or send a goal to try again"
                 )
-            elif event.kind == "offboard_accepted":
+            elif event.kind == LinkEventKind.OFFBOARD_ACCEPTED:
                 self._offboard_text[index] = ""
 
     def _track(self, future: Future[CommandResult]) -> None:
@@ -159,18 +156,26 @@ class MavlinkBackend(AgentBackend):
         _, rotation = attitude_from_acceleration(reference.acceleration, np.nan_to_num(reference.yaw))
         return reference.acceleration - rotor_drag_acceleration(rotation, self.drag_1_s, reference.velocity)
 
-    def send_setpoints(self, attitude: AttitudeTarget, reference: TrajectorySample, mode: np.ndarray) -> None:
+    def send_setpoints(
+        self,
+        attitude: AttitudeTarget,
+        reference: TrajectorySample,
+        mode: np.ndarray,
+        *,
+        kind: SetpointKind | None = None,
+    ) -> None:
+        """Stream each agent's setpoint by its motor mode and ask flying agents' vehicles for OFFBOARD.
+
+        `kind` ("position" or "attitude") overrides the configured `setpoints` for this call; only
+        flying agents get attitude targets, the others a position target from the reference.
+        """
+        kind = self.setpoints if kind is None else kind
+        if kind == "attitude" and self.thrust_scale is None:
+            raise ValueError("attitude setpoints need a thrust_scale (vehicle max thrust or hover throttle)")
         snapshots = self.link.snapshots()
-        acceleration = self.feedforward_acceleration(reference) if self.setpoints == "position" else None
+        acceleration = self.feedforward_acceleration(reference) if kind == "position" else reference.acceleration
         mode = np.asarray(mode)
-        fresh = (mode == MotorMode.FLY) & (self._previous_mode != MotorMode.FLY)
-        self._previous_mode = mode.astype(np.int8).copy()
-        if fresh.any():  # flown anew (take-off, or an operator command after the vehicle took over)
-            with self._lock:
-                self._vehicle_took_over[fresh] = False
-                self._offboard_requested[fresh] = False
-                for index in np.flatnonzero(fresh):
-                    self._offboard_text[index] = ""
+        self._note_fresh_flights(mode)
         for i, system_id in enumerate(self.system_ids):
             snap = snapshots.get(system_id)
             if snap is None or not snap.link_ok:
@@ -178,20 +183,42 @@ class MavlinkBackend(AgentBackend):
             if mode[i] == MotorMode.OFF:
                 self.link.stop_setpoint_stream(system_id)
                 continue
-            if self.setpoints == "attitude" and mode[i] == MotorMode.FLY:
-                assert self.thrust_scale is not None
-                thrust = float(self.thrust_scale.normalise(attitude.thrust[i]))
-                self.link.set_attitude_target(system_id, attitude.quaternion[i], thrust, attitude.body_rates[i])
+            if kind == "attitude" and mode[i] == MotorMode.FLY:
+                self._send_attitude(i, attitude)
             else:
-                yaw = float(reference.yaw[i]) if math.isfinite(float(reference.yaw[i])) else math.nan
-                feedforward = reference.acceleration[i] if acceleration is None else acceleration[i]
-                self.link.set_position_target(system_id, reference.position[i], reference.velocity[i], feedforward, yaw)
+                self._send_position(i, reference, acceleration[i])
             if mode[i] == MotorMode.FLY and snap.armed and snap.mode != OFFBOARD:
-                with self._lock:
-                    request = not self._offboard_requested[i] and not self._vehicle_took_over[i]
-                    self._offboard_requested[i] |= request
-                if request:
-                    self._track(self.link.start_offboard(system_id))
+                self._request_offboard(i)
+
+    def _note_fresh_flights(self, mode: np.ndarray) -> None:
+        """Agents flown anew (take-off, or an operator command after the vehicle took over) may ask for OFFBOARD."""
+        fresh = (mode == MotorMode.FLY) & (self._previous_mode != MotorMode.FLY)
+        self._previous_mode = mode.astype(np.int8).copy()
+        if fresh.any():
+            with self._lock:
+                self._vehicle_took_over[fresh] = False
+                self._offboard_requested[fresh] = False
+                for index in np.flatnonzero(fresh):
+                    self._offboard_text[index] = ""
+
+    def _send_attitude(self, index: int, attitude: AttitudeTarget) -> None:
+        assert self.thrust_scale is not None
+        thrust = float(self.thrust_scale.normalise(attitude.thrust[index]))
+        quaternion, rates = attitude.quaternion[index], attitude.body_rates[index]
+        self.link.set_attitude_target(self.system_ids[index], quaternion, thrust, rates)
+
+    def _send_position(self, index: int, reference: TrajectorySample, acceleration_m_s2: np.ndarray) -> None:
+        yaw = float(reference.yaw[index]) if math.isfinite(float(reference.yaw[index])) else math.nan
+        position, velocity = reference.position[index], reference.velocity[index]
+        self.link.set_position_target(self.system_ids[index], position, velocity, acceleration_m_s2, yaw)
+
+    def _request_offboard(self, index: int) -> None:
+        """Start an offboard sequence unless one was asked for or the vehicle took over since the agent flew."""
+        with self._lock:
+            request = not self._offboard_requested[index] and not self._vehicle_took_over[index]
+            self._offboard_requested[index] |= request
+        if request:
+            self._track(self.link.start_offboard(self.system_ids[index]))
 
     def status_reasons(self) -> list[str]:
         """Per agent, why its vehicle is not (yet) in OFFBOARD: refused requests, retries, giving up."""

@@ -24,9 +24,9 @@ import numpy as np
 from gcs.agents.backend import AgentBackend, MotorMode, Telemetry
 from gcs.mavlink_link.backend import MavlinkBackend
 from gcs.mavlink_link.commands import CommandResult
-from gcs.mavlink_link.link import LinkEvent
+from gcs.mavlink_link.events import LinkEvent, LinkEventKind
 from gcs.mavlink_link.protocol import MAV, OFFBOARD
-from gcs.mocap.base import DropoutMonitor, MocapPose
+from gcs.mocap.base import DropoutMonitor, MocapEventKind, MocapPose
 from gcs.types import AttitudeTarget, QuadState, TrajectorySample
 
 RATE_WINDOW_S = 2.0
@@ -115,16 +115,15 @@ class PhysicalBackend(AgentBackend):
         index = self._system_index.get(event.system_id)
         if index is None:
             return
+        kind, text = event.kind, event.text
         with self._lock:
-            if event.kind == "offboard_lost":
+            if kind == LinkEventKind.OFFBOARD_LOST:
                 self.failsafes += 1
-                self._failsafe_text[index] = event.detail.split("; ", 1)[1] if "; " in event.detail else ""
-                if not self._failsafe_text[index]:
-                    self._failsafe_text[index] = "left OFFBOARD"
-            elif event.kind == "statustext" and self._failsafe_text[index] and "failsafe" in event.detail.lower():
-                if event.detail not in self._failsafe_text[index]:
-                    self._failsafe_text[index] += f"; {event.detail}"
-            elif event.kind == "armed" or (event.kind == "mode_changed" and event.detail == OFFBOARD.name):
+                self._failsafe_text[index] = text or "left OFFBOARD"
+            elif kind == LinkEventKind.STATUSTEXT:
+                if self._failsafe_text[index] and "failsafe" in text.lower() and text not in self._failsafe_text[index]:
+                    self._failsafe_text[index] += f"; {text}"
+            elif kind == LinkEventKind.ARMED or (kind == LinkEventKind.MODE_CHANGED and event.mode == OFFBOARD):
                 self._failsafe_text[index] = ""
 
     def failsafe_texts(self) -> list[str]:
@@ -144,16 +143,7 @@ class PhysicalBackend(AgentBackend):
         base = self.mavlink.telemetry()
         position = base.state.position.copy()
         quaternion = base.state.quaternion.copy()
-        for event in self.monitor.check():
-            index = event.agent_id
-            if event.kind == "dropout":
-                self.held[index] = True
-                self.dropouts += 1
-                self._hold_m[index] = position[index]
-                self._dropout_text[index] = f"mocap dropout ({event.detail}): holding position"
-            elif event.kind == "restored":
-                self.held[index] = False
-                self._dropout_text[index] = ""
+        self._follow_dropouts(position)
         for index, pose in self.monitor.latest_poses().items():
             if not self.held[index]:
                 position[index] = pose.position_m
@@ -161,26 +151,35 @@ class PhysicalBackend(AgentBackend):
         state = QuadState(position, base.state.velocity, quaternion, base.state.body_rates, base.state.rotor_speeds)
         return Telemetry(state, base.on_ground, base.link_ok, base.motors_off, base.motors_off_at_s, base.autopilot)
 
+    def _follow_dropouts(self, position_m: np.ndarray) -> None:
+        """Hold an agent whose mocap went silent where it is (`position_m`, (N, 3)) until its poses return."""
+        for event in self.monitor.check():
+            index = event.agent_id
+            if event.kind == MocapEventKind.DROPOUT:
+                self.held[index] = True
+                self.dropouts += 1
+                self._hold_m[index] = position_m[index]
+                self._dropout_text[index] = f"mocap dropout ({event.detail}): holding position"
+            elif event.kind == MocapEventKind.RESTORED:
+                self.held[index] = False
+                self._dropout_text[index] = ""
+
     def send_setpoints(self, attitude: AttitudeTarget, reference: TrajectorySample, mode: np.ndarray) -> None:
         held = self.held & (mode == MotorMode.FLY)
-        if held.any():
-            rows = held[:, None]
-            reference = TrajectorySample(
-                position=np.where(rows, self._hold_m, reference.position),
-                velocity=np.where(rows, 0.0, reference.velocity),
-                acceleration=np.where(rows, 0.0, reference.acceleration),
-                yaw=reference.yaw,
-                yaw_rate=np.where(held, 0.0, reference.yaw_rate),
-                jerk=np.where(rows, 0.0, reference.jerk),
-            )
-            if self.mavlink.setpoints == "attitude":  # our attitude output follows the moving reference: hold
-                self.mavlink.setpoints = "position"
-                try:
-                    self.mavlink.send_setpoints(attitude, reference, mode)
-                finally:
-                    self.mavlink.setpoints = "attitude"
-                return
-        self.mavlink.send_setpoints(attitude, reference, mode)
+        if not held.any():
+            self.mavlink.send_setpoints(attitude, reference, mode)
+            return
+        rows = held[:, None]
+        hold = TrajectorySample(
+            position=np.where(rows, self._hold_m, reference.position),
+            velocity=np.where(rows, 0.0, reference.velocity),
+            acceleration=np.where(rows, 0.0, reference.acceleration),
+            yaw=reference.yaw,
+            yaw_rate=np.where(held, 0.0, reference.yaw_rate),
+            jerk=np.where(rows, 0.0, reference.jerk),
+        )
+        # Position targets for all: an attitude output would follow the moving reference, not the hold.
+        self.mavlink.send_setpoints(attitude, hold, mode, kind="position")
 
     def arm(self, mask: np.ndarray) -> None:
         self.mavlink.arm(mask)
