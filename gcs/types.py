@@ -2,12 +2,17 @@
 
 Every array is shaped (N, ...) with one row per agent. Frames: world ENU, body FLU,
 quaternions (w, x, y, z) body->world. These are frozen containers: the cores return
-new ones instead of mutating.
+new ones instead of mutating. Their array operations (select rows, copy, stack,
+concatenate, apply a function to every array) are derived from the dataclass fields
+(`ArrayFields`), so a new field is carried everywhere without another per-field copy.
 """
 
 from __future__ import annotations
 
+import dataclasses
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from typing import Any, Self
 
 import numpy as np
 
@@ -16,9 +21,67 @@ GRAVITY_M_S2 = 9.80665
 
 E3 = np.array([0.0, 0.0, 1.0])
 
+_FIELD_NAMES: dict[type, tuple[str, ...]] = {}
+
+
+class ArrayFields:
+    """Array operations of a frozen dataclass whose fields are all arrays (an optional field may be None).
+
+    Every operation applies to each field in turn and builds a new value of the same type;
+    a field that is None stays None (in `stack` and `concatenate`: None in all values or in none).
+    """
+
+    __slots__ = ()
+
+    @classmethod
+    def field_names(cls) -> tuple[str, ...]:
+        names = _FIELD_NAMES.get(cls)
+        if names is None:
+            names = _FIELD_NAMES[cls] = tuple(f.name for f in dataclasses.fields(cls))  # type: ignore[arg-type]
+        return names
+
+    def map(self, function: Callable[[np.ndarray], np.ndarray]) -> Self:
+        """A value with `function` applied to every array field."""
+        fields: dict[str, Any] = {}
+        for name in self.field_names():
+            value = getattr(self, name)
+            fields[name] = None if value is None else function(value)
+        return type(self)(**fields)
+
+    def rows(self, index: slice | np.ndarray) -> Self:
+        """The rows selected by `index` (a slice, indices or a boolean mask) of every array."""
+        return self.map(lambda value: value[index])
+
+    def copy(self) -> Self:
+        """A value owning copies of every array."""
+        return self.map(np.copy)
+
+    @classmethod
+    def stack(cls, values: Sequence[Self], axis: int = 0) -> Self:
+        """The values stacked along a new `axis` of every array (e.g. T samples (N, ...) -> (T, N, ...))."""
+        return cls._join(values, lambda arrays: np.stack(arrays, axis=axis))
+
+    @classmethod
+    def concatenate(cls, values: Sequence[Self], axis: int = 0) -> Self:
+        """The values joined along an existing `axis` of every array (e.g. groups of agents -> all agents)."""
+        return cls._join(values, lambda arrays: np.concatenate(arrays, axis=axis))
+
+    @classmethod
+    def _join(cls, values: Sequence[Self], join: Callable[[list[np.ndarray]], np.ndarray]) -> Self:
+        if not values:
+            raise ValueError(f"no {cls.__name__} values to join")
+        fields: dict[str, Any] = {}
+        for name in cls.field_names():
+            arrays = [getattr(value, name) for value in values]
+            missing = sum(array is None for array in arrays)
+            if missing and missing != len(arrays):
+                raise ValueError(f"{cls.__name__}.{name} is None in some values and set in others")
+            fields[name] = None if missing else join(arrays)
+        return cls(**fields)
+
 
 @dataclass(frozen=True, slots=True)
-class QuadState:
+class QuadState(ArrayFields):
     """Physical state of N quadrotors.
 
     Attributes:
@@ -39,36 +102,33 @@ class QuadState:
     def count(self) -> int:
         return int(self.position.shape[0])
 
-    def rows(self, index: slice | np.ndarray) -> QuadState:
-        """The states of the agents selected by `index` (a slice, indices or a boolean mask)."""
-        return QuadState(
-            position=self.position[index],
-            velocity=self.velocity[index],
-            quaternion=self.quaternion[index],
-            body_rates=self.body_rates[index],
-            rotor_speeds=self.rotor_speeds[index],
-        )
-
     @staticmethod
-    def at_rest(position: np.ndarray, yaw_rad: np.ndarray | float = 0.0) -> QuadState:
-        """N motionless vehicles at `position` (N, 3) with heading `yaw_rad` (N,) or scalar."""
+    def at_rest(
+        position: np.ndarray, yaw_rad: np.ndarray | float = 0.0, rotor_speed_rad_s: np.ndarray | float = 0.0
+    ) -> QuadState:
+        """N motionless vehicles at `position` (N, 3) with heading `yaw_rad` (N,) or scalar.
+
+        Every rotor spins at `rotor_speed_rad_s` [rad/s], (N,) or scalar: 0 on the ground, the
+        hover speed for a start in the air.
+        """
         position = np.atleast_2d(np.asarray(position, dtype=float))
         n = position.shape[0]
         yaw = np.broadcast_to(np.asarray(yaw_rad, dtype=float), (n,))
         quaternion = np.zeros((n, 4))
         quaternion[:, 0] = np.cos(yaw / 2.0)
         quaternion[:, 3] = np.sin(yaw / 2.0)
+        rotor_speed = np.broadcast_to(np.asarray(rotor_speed_rad_s, dtype=float), (n,))
         return QuadState(
             position=position.copy(),
             velocity=np.zeros((n, 3)),
             quaternion=quaternion,
             body_rates=np.zeros((n, 3)),
-            rotor_speeds=np.zeros((n, 4)),
+            rotor_speeds=np.repeat(rotor_speed[:, None], 4, axis=1),
         )
 
 
 @dataclass(frozen=True, slots=True)
-class TrajectorySample:
+class TrajectorySample(ArrayFields):
     """Reference for N agents at one instant (or one agent at many instants).
 
     Attributes:
@@ -94,17 +154,6 @@ class TrajectorySample:
         if self.jerk.shape != self.position.shape:
             object.__setattr__(self, "jerk", np.broadcast_to(self.jerk, self.position.shape).copy())
 
-    def rows(self, index: slice | np.ndarray) -> TrajectorySample:
-        """The references of the agents selected by `index` (a slice, indices or a boolean mask)."""
-        return TrajectorySample(
-            position=self.position[index],
-            velocity=self.velocity[index],
-            acceleration=self.acceleration[index],
-            yaw=self.yaw[index],
-            yaw_rate=self.yaw_rate[index],
-            jerk=self.jerk[index],
-        )
-
     @staticmethod
     def hold(position: np.ndarray, yaw_rad: np.ndarray | float = 0.0) -> TrajectorySample:
         """A motionless reference at `position` (N, 3)."""
@@ -119,7 +168,7 @@ class TrajectorySample:
 
 
 @dataclass(frozen=True, slots=True)
-class AttitudeTarget:
+class AttitudeTarget(ArrayFields):
     """Command to the inner (attitude/rate) loop of N vehicles, as a controller outputs it.
 
     Attributes:
@@ -138,13 +187,3 @@ class AttitudeTarget:
     body_rates: np.ndarray
     acceleration: np.ndarray
     torque: np.ndarray | None = None
-
-    def rows(self, index: slice | np.ndarray) -> AttitudeTarget:
-        """The commands of the agents selected by `index` (a slice, indices or a boolean mask)."""
-        return AttitudeTarget(
-            thrust=self.thrust[index],
-            quaternion=self.quaternion[index],
-            body_rates=self.body_rates[index],
-            acceleration=self.acceleration[index],
-            torque=None if self.torque is None else self.torque[index],
-        )

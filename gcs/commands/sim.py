@@ -91,15 +91,8 @@ def run(args: argparse.Namespace) -> int:
         agent_offsets(args.agents, args.spacing)
     )
     start = reference.sample(0.0)
-    initial = QuadState.at_rest(start.position, start.yaw)
     params = VehicleParams.repeat(vehicle, args.agents)
-    initial = QuadState(
-        position=initial.position,
-        velocity=initial.velocity,
-        quaternion=initial.quaternion,
-        body_rates=initial.body_rates,
-        rotor_speeds=np.repeat(params.hover_rotor_speed[:, None], 4, axis=1),
-    )
+    initial = QuadState.at_rest(start.position, start.yaw, rotor_speed_rad_s=params.hover_rotor_speed)
     simulator = Simulator(
         vehicle, args.agents, rate_hz=args.rate, seed=args.seed, initial_state=initial, apply_effects=not args.nominal
     )

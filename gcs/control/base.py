@@ -69,21 +69,12 @@ class Controller(ABC):
 
 def broadcast_reference(reference: TrajectorySample, count: int) -> TrajectorySample:
     """The reference with arrays shaped (N, 3) and (N,); a single-agent reference is shared."""
+    agent_axes = np.ndim(reference.position) - 1  # 0 for one reference shared by all, 1 for one per agent
 
-    def vectors(a: np.ndarray) -> np.ndarray:
-        return np.broadcast_to(np.asarray(a, dtype=float), (count, 3))
+    def broadcast(a: np.ndarray) -> np.ndarray:
+        return np.broadcast_to(np.asarray(a, dtype=float), (count, *np.shape(a)[agent_axes:]))
 
-    def scalars(a: np.ndarray) -> np.ndarray:
-        return np.broadcast_to(np.asarray(a, dtype=float), (count,))
-
-    return TrajectorySample(
-        position=vectors(reference.position),
-        velocity=vectors(reference.velocity),
-        acceleration=vectors(reference.acceleration),
-        yaw=scalars(reference.yaw),
-        yaw_rate=scalars(reference.yaw_rate),
-        jerk=vectors(reference.jerk),
-    )
+    return reference.map(broadcast)
 
 
 def per_agent(values: np.ndarray, count: int) -> np.ndarray:

@@ -53,14 +53,7 @@ class ControllerGroups(Controller):
         torques = [p.torque for p in parts]
         if any(t is None for t in torques) and not all(t is None for t in torques):
             raise ValueError("controller groups must all command body torques or none (one kind of controller)")
-        torque = None if torques[0] is None else np.concatenate([t for t in torques if t is not None])
-        return AttitudeTarget(
-            thrust=np.concatenate([p.thrust for p in parts]),
-            quaternion=np.concatenate([p.quaternion for p in parts]),
-            body_rates=np.concatenate([p.body_rates for p in parts]),
-            acceleration=np.concatenate([p.acceleration for p in parts]),
-            torque=torque,
-        )
+        return AttitudeTarget.concatenate(parts)
 
     def reset(self, mask: np.ndarray | None = None) -> None:
         for rows, controller in self.groups:

@@ -123,15 +123,4 @@ def fly(
         if on_progress is not None:
             on_progress(control_dt)
     stacked = {name: np.stack(values) for name, values in columns.items()}
-    return FlightRecord(t=times, reference=_stack_samples(references), **stacked)
-
-
-def _stack_samples(samples: list[TrajectorySample]) -> TrajectorySample:
-    return TrajectorySample(
-        position=np.stack([s.position for s in samples]),
-        velocity=np.stack([s.velocity for s in samples]),
-        acceleration=np.stack([s.acceleration for s in samples]),
-        yaw=np.stack([s.yaw for s in samples]),
-        yaw_rate=np.stack([s.yaw_rate for s in samples]),
-        jerk=np.stack([s.jerk for s in samples]),
-    )
+    return FlightRecord(t=times, reference=TrajectorySample.stack(references), **stacked)

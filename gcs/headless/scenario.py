@@ -56,9 +56,7 @@ class QuadrotorDynamics:
 
     def __init__(self, spec: ScenarioFile, start: np.ndarray) -> None:
         vehicle = load_vehicle(spec.vehicle)
-        state = QuadState.at_rest(start)
-        hover = np.full((spec.count, 4), vehicle.hover_rotor_speed_rad_s)
-        state = QuadState(state.position, state.velocity, state.quaternion, state.body_rates, hover)
+        state = QuadState.at_rest(start, rotor_speed_rad_s=vehicle.hover_rotor_speed_rad_s)
         self.simulator = Simulator(vehicle, spec.count, rate_hz=spec.rates.physics_hz, seed=spec.seed,
                                    initial_state=state)  # fmt: skip
         self.controller = make_controller(spec.controller, self.simulator.params, spec.controller_config)

@@ -8,6 +8,7 @@ array of times of shape S and returns arrays shaped S + (3,) (vectors) and S (ya
 
 from __future__ import annotations
 
+import dataclasses
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
 
@@ -110,14 +111,7 @@ class AgentReference:
         """Reference of every agent at time(s) `t` [s]: arrays t.shape + (N, 3) and t.shape + (N,)."""
         times = np.asarray(t, dtype=float)
         shifted = self.base.sample(times[..., None] + self.time_offsets_s)
-        return TrajectorySample(
-            position=shifted.position + self.position_offsets,
-            velocity=shifted.velocity,
-            acceleration=shifted.acceleration,
-            yaw=shifted.yaw,
-            yaw_rate=shifted.yaw_rate,
-            jerk=shifted.jerk,
-        )
+        return dataclasses.replace(shifted, position=shifted.position + self.position_offsets)
 
     @property
     def start_position(self) -> np.ndarray:
