@@ -15,6 +15,7 @@ at their current position.
 
 from __future__ import annotations
 
+import dataclasses
 import enum
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
@@ -98,12 +99,8 @@ class Planner(ABC):
     def sample_times(self, times_s: np.ndarray) -> TrajectorySample:
         """References of all agents at several times (T,) [s]: arrays (T, N, 3) and (T, N). Default: `sample` each."""
         samples = [self.sample(float(t)) for t in np.asarray(times_s, dtype=float)]
-        return TrajectorySample(
-            position=np.stack([s.position for s in samples]),
-            velocity=np.stack([s.velocity for s in samples]),
-            acceleration=np.stack([s.acceleration for s in samples]),
-            yaw=np.stack([np.broadcast_to(s.yaw, s.position.shape[:-1]) for s in samples]),
-            yaw_rate=np.stack([np.broadcast_to(s.yaw_rate, s.position.shape[:-1]) for s in samples]),
+        return TrajectorySample.stack(
+            [dataclasses.replace(s, yaw=np.broadcast_to(s.yaw, s.position.shape[:-1])) for s in samples]
         )
 
     def previews(self, count: int, horizon_s: float = 5.0, points: int = 50) -> tuple[np.ndarray, ...]:

@@ -11,6 +11,7 @@ Both runners have the same three calls; results are polled, never awaited, by th
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import multiprocessing
 import multiprocessing.connection
 import os
@@ -37,52 +38,43 @@ period, the rest left for tabulating the references and the pipe (`Planner.set_u
 
 @dataclass(frozen=True, slots=True)
 class PlanTable:
-    """References sampled at times t0 + k dt (k = 0..K-1), arrays (K, N, ...), and previews per agent."""
+    """References sampled at times t0 + k dt (k = 0..K-1) and the previews per agent.
+
+    Attributes:
+        t0_s: time of the first sample [s].
+        dt_s: spacing of the samples [s].
+        reference: every field of the planner's references (jerk included), arrays (K, N, ...).
+        previews: each agent's planned path (P, 3) [m], for drawing.
+    """
 
     t0_s: float
     dt_s: float
-    position: np.ndarray
-    velocity: np.ndarray
-    acceleration: np.ndarray
-    yaw: np.ndarray
-    yaw_rate: np.ndarray
+    reference: TrajectorySample
     previews: tuple[np.ndarray, ...]
 
     def sample(self, time_s: float) -> TrajectorySample:
         """Linear interpolation between the two samples around `time_s`; the last one is held beyond."""
+        table = self.reference
         u = (time_s - self.t0_s) / self.dt_s
-        last = self.position.shape[0] - 1
+        last = table.position.shape[0] - 1
         if u >= last:
-            return TrajectorySample.hold(self.position[last], self.yaw[last])
+            return TrajectorySample.hold(table.position[last], table.yaw[last])
         k = int(np.clip(np.floor(u), 0, last - 1)) if last > 0 else 0
         w = float(np.clip(u - k, 0.0, 1.0))
         k1 = min(k + 1, last)
-
-        def lerp(a: np.ndarray) -> np.ndarray:
-            return (1.0 - w) * a[k] + w * a[k1]
-
-        return TrajectorySample(
-            position=lerp(self.position),
-            velocity=lerp(self.velocity),
-            acceleration=lerp(self.acceleration),
-            yaw=lerp(self.yaw),
-            yaw_rate=lerp(self.yaw_rate),
-        )
+        return table.map(lambda a: (1.0 - w) * a[k] + w * a[k1])
 
 
 def tabulate(planner: Planner, t0_s: float, dt_s: float, steps: int, count: int) -> PlanTable:
     """The planner's references at t0 + k dt (k < steps) and its previews, each in one vectorized call."""
     samples = planner.sample_times(t0_s + dt_s * np.arange(steps))
-    return PlanTable(
-        t0_s=t0_s,
-        dt_s=dt_s,
-        position=samples.position,
-        velocity=samples.velocity,
-        acceleration=samples.acceleration,
-        yaw=np.broadcast_to(samples.yaw, (steps, count)).copy(),
-        yaw_rate=np.broadcast_to(samples.yaw_rate, (steps, count)).copy(),
-        previews=planner.previews(count),
+    per_agent = (steps, count)
+    reference = dataclasses.replace(
+        samples,
+        yaw=np.broadcast_to(samples.yaw, per_agent).copy(),
+        yaw_rate=np.broadcast_to(samples.yaw_rate, per_agent).copy(),
     )
+    return PlanTable(t0_s=t0_s, dt_s=dt_s, reference=reference, previews=planner.previews(count))
 
 
 class InlinePlannerRunner:
