@@ -29,9 +29,9 @@ from pydantic import Field
 
 from gcs.planning.base import Planner, PlanningInput, PlanStatus, PlanUpdate
 from gcs.planning.config import Fraction, NonNegativeFloat, PlannerConfig, PositiveFloat
-from gcs.planning.goals import check_goal
 from gcs.planning.paths import PathBank, smooth_corners, time_path
 from gcs.types import TrajectorySample
+from gcs.virtual_world.goals import goal_rejection
 from gcs.virtual_world.world import World
 
 _TINY = 1e-9
@@ -233,14 +233,14 @@ class Apf3dPlanner(Planner):
             self._goal[i] = goal
             replanned[i] = True
             start = reference.position[i]
-            reason = check_goal(self.world, goal, float(inputs.radius[i]))
-            path = None
-            if reason is None:
+            rejection = goal_rejection(self.world, goal, float(inputs.radius[i]))
+            if rejection is None:
                 path, reason = self.plan_path(start, goal, float(inputs.radius[i]))
+            else:
+                path, reason = None, rejection
             if path is None:
                 self._bank.set(i, (start[None].repeat(2, 0), np.zeros((2, 3)), np.zeros((2, 3))), t)
-                rejected = check_goal(self.world, goal, float(inputs.radius[i])) is not None
-                self._status[i] = PlanStatus.REJECTED if rejected else PlanStatus.NO_PATH
+                self._status[i] = PlanStatus.REJECTED if rejection is not None else PlanStatus.NO_PATH
                 self._messages[i] = reason
                 continue
             position, velocity, acceleration, _ = time_path(path, c.speed_m_s, c.acceleration_m_s2)

@@ -36,8 +36,8 @@ from scipy.spatial import cKDTree
 
 from gcs.planning.base import Planner, PlanningInput, PlanStatus, PlanUpdate
 from gcs.planning.config import Fraction, NonNegativeFloat, PlannerConfig, PositiveFloat
-from gcs.planning.goals import check_goal
 from gcs.types import TrajectorySample
+from gcs.virtual_world.goals import goal_rejection
 from gcs.virtual_world.world import World
 
 _TINY_M = 1e-9
@@ -263,7 +263,7 @@ class OlfatiSaberPlanner(Planner):
         goal = np.asarray(inputs.goal, dtype=float).copy()
         changed = np.any(np.abs(np.nan_to_num(goal - self._goal, nan=1.0)) > 0.0, axis=1)
         for i in np.flatnonzero(changed & controlled & np.all(np.isfinite(goal), axis=1)).tolist():
-            reason = check_goal(self.world, goal[i], float(inputs.radius[i]))
+            reason = goal_rejection(self.world, goal[i], float(inputs.radius[i]))
             self._status[i] = PlanStatus.REJECTED if reason else PlanStatus.TRACKING
             self._messages[i] = reason or ""
         self._goal = goal

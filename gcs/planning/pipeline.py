@@ -49,13 +49,13 @@ from pydantic import Field, model_validator
 from gcs.planning.backend import BackendLimits, braking, fit_in_corridor
 from gcs.planning.base import Planner, PlanningInput, PlanStatus, PlanUpdate
 from gcs.planning.config import NonNegativeFloat, PlannerConfig, PositiveFloat
-from gcs.planning.goals import check_goal
 from gcs.planning.grid import PlanningGrid
 from gcs.planning.pipeline_search import AgentSearch
 from gcs.planning.sensed_grids import SensedGrids
 from gcs.planning.sensing_config import SensingConfig
 from gcs.planning.trajectory import Polynomial, TrajectoryBank
 from gcs.types import TrajectorySample
+from gcs.virtual_world.goals import goal_rejection
 from gcs.virtual_world.world import World
 
 _GOAL_CHANGE_M = 1e-6
@@ -479,7 +479,7 @@ class PipelinePlanner(Planner):
                 continue
             if not np.all(np.isfinite(self._goal[i])) or np.linalg.norm(goal - self._goal[i]) > _GOAL_CHANGE_M:
                 self._goal[i] = goal
-                reason = check_goal(self.world, goal, float(inputs.radius[i]))
+                reason = goal_rejection(self.world, goal, float(inputs.radius[i]))
                 if reason is not None:
                     self._stop(i, inputs, self._start(i, reference, inputs, False), PlanStatus.REJECTED, reason)
                     self._retry_at_s[i] = np.inf

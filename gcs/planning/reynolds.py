@@ -25,8 +25,8 @@ from pydantic import Field
 
 from gcs.planning.base import Planner, PlanningInput, PlanStatus, PlanUpdate
 from gcs.planning.config import NonNegativeFloat, PlannerConfig, PositiveFloat
-from gcs.planning.goals import check_goal
 from gcs.types import TrajectorySample
+from gcs.virtual_world.goals import goal_rejection
 from gcs.virtual_world.world import World
 
 _TINY_M = 1e-6
@@ -121,7 +121,8 @@ class ReynoldsPlanner(Planner):
         goal = np.asarray(inputs.goal[c.leader], dtype=float)
         if not np.array_equal(goal, self._goal, equal_nan=True):
             self._goal = goal.copy()
-            reason = check_goal(self.world, goal, float(inputs.radius[c.leader])) if np.all(np.isfinite(goal)) else None
+            finite = bool(np.all(np.isfinite(goal)))
+            reason = goal_rejection(self.world, goal, float(inputs.radius[c.leader])) if finite else None
             self._messages = [reason or ""] * self.count
         command = follower_commands(inputs.position, delayed, c.leader, c.r_max_m, c.k_sep, c.k_coh, c.k_mig)
         leader_ok = bool(np.all(np.isfinite(goal))) and not self._messages[c.leader]

@@ -35,8 +35,9 @@ from gcs.planning.base import PlanningInput, PlanStatus, PlanUpdate
 from gcs.station.commands import AgentOutcome, CommandResult, ErrorKind, OperatorCommand
 from gcs.station.manoeuvres import ManoeuvreRunner, build_manoeuvre
 from gcs.station.planner_runner import PlannerRunner
-from gcs.station.safety import CollisionReport, check_collisions, formation, goal_rejection
+from gcs.station.safety import formation, goal_rejection
 from gcs.types import AttitudeTarget, TrajectorySample
+from gcs.virtual_world.collision import check_swarm_collisions
 from gcs.virtual_world.world import World
 
 logger = logging.getLogger(__name__)
@@ -127,7 +128,9 @@ class Station:
         self.attitude: AttitudeTarget | None = None
         self.plan_status = np.full(n, PlanStatus.IDLE, dtype=np.int8)
         self.plan_messages: tuple[str, ...] = ("",) * n
-        self.collisions = check_collisions(world, self.telemetry.state.position, registry.radius_m, np.zeros(n, bool))
+        self.collisions = check_swarm_collisions(
+            world, self.telemetry.state.position, registry.radius_m, active=np.zeros(n, bool)
+        )
         self.collision_count = 0
         self.planner_errors = 0
         self.events: deque[StationEvent] = deque(maxlen=200)
@@ -187,7 +190,7 @@ class Station:
         self.fleet.send_setpoints(attitude, reference, modes)
         self.reference, self.attitude = reference, attitude
         airborne = ~telemetry.on_ground
-        report = check_collisions(self.world, telemetry.state.position, self.registry.radius_m, airborne)
+        report = check_swarm_collisions(self.world, telemetry.state.position, self.registry.radius_m, active=airborne)
         new = report.colliding & ~self.collisions.colliding
         if new.any():
             self.collision_count += int(new.sum())
@@ -423,9 +426,6 @@ class Station:
         if error is not None:
             self._event("warning", message)
         return CommandResult(name, outcomes, error, message, received, self.clock())
-
-    def collision_report(self) -> CollisionReport:
-        return self.collisions
 
 
 def _point(values: np.ndarray) -> tuple[float, float, float]:

@@ -2,13 +2,16 @@
 
 Gestelt (DESIGN §5) flags every agent that enters an obstacle's inflated volume or another
 agent's safety radius; physical agents are tested against virtual obstacles and agents only.
-Agent-obstacle tests use the exact analytic distance of the World. Agent-agent tests are
-pairwise: a dense (N, N) computation for small swarms, a k-d tree broad phase
-(scipy.spatial.cKDTree) for large ones, with identical results.
+The one implementation: the station checks its swarm with it at every control tick, the
+benchmarks and tests call it too. Agent-obstacle tests use the exact analytic distance of
+the World. Agent-agent clearances are pairwise: a dense (N, N) computation for small swarms,
+a k-d tree (scipy.spatial.cKDTree) for large ones, with identical results; the colliding
+pairs are looked for only among the agents whose clearance is negative.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Literal
 
@@ -57,21 +60,24 @@ class SwarmCollisionReport:
     Attributes:
         events: obstacle events in agent order, then agent-pair events ordered by (i, j).
         obstacle_clearance_m: distance from each agent's sphere to the nearest inflated
-            obstacle [m], negative when colliding, shape (N,); +inf without obstacles.
-        agent_clearance_m: for each agent, min over the others of centre distance minus the
-            pair's allowed distance [m], negative when colliding, shape (N,); +inf for N = 1.
-        nearest_agent_index: index of the agent achieving agent_clearance_m, shape (N,); -1 for N = 1.
+            obstacle [m], negative when inside, shape (N,); +inf without obstacles.
+        agent_clearance_m: for each active agent, min over the other active ones of centre
+            distance minus the pair's allowed distance [m], negative when colliding, shape (N,);
+            +inf for an inactive agent or without another active one.
+        nearest_agent_index: index of the agent achieving agent_clearance_m, shape (N,); -1 where it is +inf.
+        colliding: active agents in at least one collision, bool (N,).
     """
 
     events: tuple[CollisionEvent, ...]
     obstacle_clearance_m: np.ndarray
     agent_clearance_m: np.ndarray
     nearest_agent_index: np.ndarray
+    colliding: np.ndarray
 
     @property
     def in_collision(self) -> np.ndarray:
-        """Agents in at least one collision, bool (N,)."""
-        return (self.obstacle_clearance_m < 0.0) | (self.agent_clearance_m < 0.0)
+        """Agents in at least one collision, bool (N,) (the same as `colliding`)."""
+        return self.colliding
 
 
 def _vector(values: np.ndarray) -> tuple[float, float, float]:
@@ -85,16 +91,20 @@ def _pair_threshold(radii: np.ndarray, i: np.ndarray, j: np.ndarray, safety_dist
 
 
 def _colliding_pairs(
-    positions: np.ndarray, radii: np.ndarray, safety_distance_m: float | None
+    positions: np.ndarray, radii: np.ndarray, candidates: np.ndarray, safety_distance_m: float | None
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Pairs (i < j) closer than their allowed distance: (i, j, distance), sorted by (i, j)."""
-    n = positions.shape[0]
-    reach = float(safety_distance_m) if safety_distance_m is not None else 2.0 * float(radii.max())
+    """Pairs (i < j) of `candidates` closer than their allowed distance: (i, j, distance), sorted by (i, j).
+
+    Both agents of a colliding pair have a negative agent clearance, so only those are candidates.
+    """
+    n = candidates.size
     if n <= DENSE_PAIR_LIMIT:
-        i, j = np.triu_indices(n, k=1)
+        a, b = np.triu_indices(n, k=1)
     else:
-        pairs = cKDTree(positions).query_pairs(reach, output_type="ndarray")
-        i, j = np.sort(pairs, axis=1).T if pairs.size else (np.zeros(0, np.int64), np.zeros(0, np.int64))
+        reach = float(safety_distance_m) if safety_distance_m is not None else 2.0 * float(radii[candidates].max())
+        pairs = cKDTree(positions[candidates]).query_pairs(reach, output_type="ndarray")
+        a, b = np.sort(pairs, axis=1).T if pairs.size else (np.zeros(0, np.int64), np.zeros(0, np.int64))
+    i, j = candidates[a], candidates[b]
     distance = np.linalg.norm(positions[i] - positions[j], axis=1)
     hit = distance < _pair_threshold(radii, i, j, safety_distance_m)
     i, j, distance = i[hit], j[hit], distance[hit]
@@ -103,28 +113,52 @@ def _colliding_pairs(
 
 
 def _dense_clearance(
-    positions: np.ndarray, radii: np.ndarray, rows: np.ndarray, safety_distance_m: float | None
+    positions: np.ndarray,
+    radii: np.ndarray,
+    rows: np.ndarray | None,
+    safety_distance_m: float | None,
+    active: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Exact agent clearance of agents `rows` against all others, (R,), (R,)."""
-    distance = np.linalg.norm(positions[rows, None, :] - positions[None, :, :], axis=-1)
+    """Exact agent clearance of agents `rows` (None: all) against all others (the active ones), (R,), (R,)."""
+    sources = positions if rows is None else positions[rows]
+    distance = np.linalg.norm(sources[:, None, :] - positions[None, :, :], axis=-1)
     if safety_distance_m is not None:
         clearance = distance - safety_distance_m
     else:
-        clearance = distance - radii[rows, None] - radii[None, :]
-    clearance[np.arange(rows.size), rows] = np.inf
+        clearance = distance - ((radii if rows is None else radii[rows])[:, None] + radii[None, :])
+    if rows is None:
+        np.fill_diagonal(clearance, np.inf)
+    else:
+        clearance[np.arange(rows.size), rows] = np.inf
+    if active is not None:  # rows is None: the whole swarm
+        clearance = np.where(active[:, None] & active[None, :], clearance, np.inf)
     nearest = np.argmin(clearance, axis=1)
-    return clearance[np.arange(rows.size), nearest], nearest
+    best = clearance.min(axis=1)
+    if active is not None:
+        nearest[best == np.inf] = -1
+    return best, nearest
 
 
 def _agent_clearance(
-    positions: np.ndarray, radii: np.ndarray, safety_distance_m: float | None
+    positions: np.ndarray, radii: np.ndarray, active: np.ndarray | None, safety_distance_m: float | None
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Exact min over j != i of (|p_i - p_j| - allowed_ij) and its argmin, for every agent."""
+    """Exact min over the active j != i of (|p_i - p_j| - allowed_ij) and its argmin, for every agent.
+
+    Inactive agents (and those without an active neighbour) get +inf and -1.
+    """
     n = positions.shape[0]
-    if n == 1:
-        return np.array([np.inf]), np.array([-1])
+    if active is not None and active.all():
+        active = None
+    if n <= 1:
+        return np.full(n, np.inf), np.full(n, -1)
     if n <= DENSE_PAIR_LIMIT:
-        return _dense_clearance(positions, radii, np.arange(n), safety_distance_m)
+        return _dense_clearance(positions, radii, None, safety_distance_m, active)
+    if active is not None:
+        rows = np.flatnonzero(active)
+        clearance, nearest = np.full(n, np.inf), np.full(n, -1, dtype=np.int64)
+        found, partner = _agent_clearance(positions[rows], radii[rows], None, safety_distance_m)
+        clearance[rows], nearest[rows] = found, np.where(partner >= 0, rows[partner], -1)
+        return clearance, nearest
     uniform = safety_distance_m is not None or np.all(radii == radii[0])
     k = 2 if uniform else min(n, _NEIGHBOURS_FOR_CLEARANCE + 1)
     distance, index = cKDTree(positions).query(positions, k=k)
@@ -146,11 +180,60 @@ def _agent_clearance(
     return result, nearest
 
 
+def _obstacle_events(
+    world: World, positions: np.ndarray, clearance: np.ndarray, agents: np.ndarray, ids: np.ndarray, time_s: float
+) -> list[CollisionEvent]:
+    """An event for each of `agents` (inside an inflated obstacle), naming the nearest obstacle."""
+    if agents.size == 0:
+        return []
+    nearest = world.nearest_obstacle(positions[agents])
+    return [
+        CollisionEvent(
+            kind="obstacle",
+            agent_id=int(ids[a]),
+            position_m=_vector(positions[a]),
+            penetration_m=float(-clearance[a]),
+            time_s=float(time_s),
+            obstacle_kind=OBSTACLE_KINDS[int(nearest.kind[row])],
+            obstacle_index=int(nearest.index[row]),
+        )
+        for row, a in enumerate(agents.tolist())
+    ]
+
+
+def _agent_events(
+    positions: np.ndarray,
+    radii: np.ndarray,
+    candidates: np.ndarray,
+    ids: np.ndarray,
+    safety_distance_m: float | None,
+    time_s: float,
+) -> list[CollisionEvent]:
+    """An event for each pair of agents closer than allowed, among those with a negative agent clearance."""
+    if candidates.size < 2:
+        return []
+    i, j, distance = _colliding_pairs(positions, radii, candidates, safety_distance_m)
+    penetration = _pair_threshold(radii, i, j, safety_distance_m) - distance
+    return [
+        CollisionEvent(
+            kind="agent",
+            agent_id=int(ids[a]),
+            position_m=_vector(positions[a]),
+            penetration_m=float(depth),
+            time_s=float(time_s),
+            other_agent_id=int(ids[b]),
+            other_position_m=_vector(positions[b]),
+        )
+        for a, b, depth in zip(i, j, penetration, strict=True)
+    ]
+
+
 def check_swarm_collisions(
     world: World,
     positions_m: np.ndarray,
     radii_m: np.ndarray | float,
     *,
+    active: np.ndarray | None = None,
     agent_ids: np.ndarray | None = None,
     safety_distance_m: float | None = None,
     obstacle_inflation_m: float = 0.0,
@@ -158,10 +241,15 @@ def check_swarm_collisions(
 ) -> SwarmCollisionReport:
     """Check all N agents at once against the world's obstacles and each other.
 
+    The station calls it at every control tick for the whole swarm (its inactive agents, those
+    on the ground, never collide); the benchmarks and tests with every agent active.
+
     Args:
         world: the virtual world (exact analytic distances).
         positions_m: agent positions [m; ENU], shape (N, 3).
         radii_m: each agent's collision radius [m] (VehicleConfig.collision_radius_m), shape (N,) or scalar.
+        active: (N,) bool, the agents that count; the others never collide and are no one's
+            neighbour (their obstacle clearance is still reported). None: all.
         agent_ids: ids reported in events, shape (N,) int; default 0..N-1.
         safety_distance_m: centre-to-centre distance two agents must keep [m]; None: the sum
             of their radii.
@@ -175,45 +263,31 @@ def check_swarm_collisions(
     if positions.ndim != 2 or positions.shape[1] != 3 or positions.shape[0] == 0:
         raise ValueError(f"positions_m must have shape (N, 3) with N >= 1, got {positions.shape}")
     n = positions.shape[0]
-    radii = np.broadcast_to(np.asarray(radii_m, dtype=float), (n,)).copy()
-    if np.any(radii < 0.0) or not np.all(np.isfinite(radii)):
+    radii = np.asarray(radii_m, dtype=float)
+    if radii.shape != (n,):
+        radii = np.broadcast_to(radii, (n,)).copy()
+    if not 0.0 <= radii.min() <= radii.max() < math.inf:  # NaN fails every comparison
         raise ValueError("radii_m must be finite and >= 0")
-    ids = np.arange(n) if agent_ids is None else np.asarray(agent_ids, dtype=np.int64).reshape(n)
+    counts = None if active is None else np.asarray(active, dtype=bool).reshape(n)
 
-    nearest = world.nearest_obstacle(positions)
-    obstacle_clearance = nearest.distance_m - radii - obstacle_inflation_m
-    events = [
-        CollisionEvent(
-            kind="obstacle",
-            agent_id=int(ids[a]),
-            position_m=_vector(positions[a]),
-            penetration_m=float(-obstacle_clearance[a]),
-            time_s=float(time_s),
-            obstacle_kind=OBSTACLE_KINDS[int(nearest.kind[a])],
-            obstacle_index=int(nearest.index[a]),
-        )
-        for a in np.flatnonzero(obstacle_clearance < 0.0)
-    ]
-
-    agent_clearance, nearest_agent = _agent_clearance(positions, radii, safety_distance_m)
-    if n > 1:
-        i, j, distance = _colliding_pairs(positions, radii, safety_distance_m)
-        penetration = _pair_threshold(radii, i, j, safety_distance_m) - distance
-        events += [
-            CollisionEvent(
-                kind="agent",
-                agent_id=int(ids[a]),
-                position_m=_vector(positions[a]),
-                penetration_m=float(depth),
-                time_s=float(time_s),
-                other_agent_id=int(ids[b]),
-                other_position_m=_vector(positions[b]),
-            )
-            for a, b, depth in zip(i, j, penetration, strict=True)
-        ]
+    obstacle_clearance = world.distance(positions) - radii
+    if obstacle_inflation_m:
+        obstacle_clearance -= obstacle_inflation_m
+    agent_clearance, nearest_agent = _agent_clearance(positions, radii, counts, safety_distance_m)
+    inside = obstacle_clearance < 0.0
+    if counts is not None:
+        inside &= counts
+    close = agent_clearance < 0.0
+    colliding = inside | close
+    events: list[CollisionEvent] = []
+    if colliding.any():
+        ids = np.arange(n) if agent_ids is None else np.asarray(agent_ids, dtype=np.int64).reshape(n)
+        events += _obstacle_events(world, positions, obstacle_clearance, np.flatnonzero(inside), ids, time_s)
+        events += _agent_events(positions, radii, np.flatnonzero(close), ids, safety_distance_m, time_s)
     return SwarmCollisionReport(
         events=tuple(events),
         obstacle_clearance_m=obstacle_clearance,
         agent_clearance_m=agent_clearance,
         nearest_agent_index=np.asarray(nearest_agent, dtype=np.int64),
+        colliding=colliding,
     )
