@@ -11,7 +11,8 @@ with, for each axis group (xy and z) and its (omega_n, zeta, k_i, eps),
 
 so the error dynamics are (s + k_i/eps)(s^2 + 2 zeta (omega_n/eps) s + (omega_n/eps)^2).
 The drag the reference motion will meet is a_drag = -R_r D R_r^T V_r, R_r the attitude
-the flatness map gives for a_r and the reference yaw, D = diag(d_x, d_y, 0).
+the flatness map gives for a_r and the reference yaw, D = diag(d_x, d_y, 0) (the one drag
+model, `gcs.sim_agents.drag`).
 """
 
 from __future__ import annotations
@@ -24,8 +25,9 @@ from pydantic import Field
 
 from gcs.control.base import Controller, ControllerConfig, attitude_target_from_acceleration, broadcast_reference
 from gcs.geometry import attitude_from_acceleration
+from gcs.sim_agents.drag import rotor_drag_acceleration, rotor_drag_coefficient_1_s
 from gcs.types import E3, GRAVITY_M_S2, AttitudeTarget, QuadState, TrajectorySample
-from gcs.vehicle import ROTOR_COUNT, StrictModel, VehicleParams
+from gcs.vehicle import StrictModel, VehicleParams
 
 PositiveFloat = Annotated[float, Field(gt=0.0, allow_inf_nan=False)]
 NonNegativeFloat = Annotated[float, Field(ge=0.0, allow_inf_nan=False)]
@@ -102,20 +104,7 @@ def hover_drag_coefficients(params: VehicleParams) -> np.ndarray:
 
     The array form of `VehicleConfig.hover_drag_coefficient_1_s`.
     """
-    return ROTOR_COUNT * params.rotor_drag_coefficient * params.hover_rotor_speed / params.mass
-
-
-def rotor_drag_acceleration(rotation: np.ndarray, drag_1_s: np.ndarray, velocity: np.ndarray) -> np.ndarray:
-    """a_drag = -R D R^T v [m/s^2; ENU] (N, 3), D = diag(d_x, d_y, 0) (Gestelt eq. 4).
-
-    Args:
-        rotation: body->world (N, 3, 3).
-        drag_1_s: (d_x, d_y) [1/s], shape (N, 2).
-        velocity: [m/s; ENU] (N, 3).
-    """
-    body_velocity = np.einsum("nji,nj->ni", rotation, velocity)
-    body_drag = np.concatenate([-drag_1_s * body_velocity[:, :2], np.zeros((velocity.shape[0], 1))], axis=1)
-    return np.einsum("nij,nj->ni", rotation, body_drag)
+    return rotor_drag_coefficient_1_s(params.rotor_drag_coefficient, params.hover_rotor_speed, params.mass)
 
 
 def rpt_acceleration(

@@ -29,12 +29,12 @@ from typing import Literal
 import numpy as np
 
 from gcs.agents.backend import AgentBackend, Autopilot, MotorMode, Telemetry
-from gcs.control.rpt import rotor_drag_acceleration
 from gcs.geometry import attitude_from_acceleration
 from gcs.mavlink_link.commands import CommandResult
 from gcs.mavlink_link.link import LinkEvent, MavlinkLink
 from gcs.mavlink_link.protocol import AUTO_LAND, MAV, OFFBOARD
 from gcs.mavlink_link.setpoints import ThrustScale
+from gcs.sim_agents.drag import rotor_drag_acceleration
 from gcs.types import AttitudeTarget, QuadState, TrajectorySample
 
 EVENT_HISTORY = 200

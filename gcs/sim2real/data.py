@@ -17,6 +17,7 @@ import numpy as np
 from gcs.flightlog import FlightLog, FlightLogError, UnanalysableFlightError
 from gcs.geometry import quat_normalize, quat_to_rotation
 from gcs.sim2real.signals import DerivativeFilter, correlate_at, correlate_valid, derivative_filter, position_noise_std
+from gcs.sim_agents.drag import rotor_drag_acceleration, rotor_drag_coefficient_1_s
 from gcs.types import GRAVITY_M_S2
 from gcs.vehicle import ROTOR_COUNT, VehicleConfig
 
@@ -148,7 +149,7 @@ def prepare_flight(
     hover_speed = np.sqrt(np.maximum(thrust, 0.0) / (ROTOR_COUNT * nominal.motor_constant)) if (
         nominal.motor_constant > 0
     ) else np.zeros_like(thrust)
-    drag = ROTOR_COUNT * nominal.rotor_drag_coefficient * hover_speed / log.mass
+    drag = rotor_drag_coefficient_1_s(nominal.rotor_drag_coefficient, hover_speed, log.mass)
     _check_units(name, log.mass, position, rotation, thrust_command, velocity, acceleration_all, filt.half,
                  nominal_drag_acceleration(rotation, velocity, drag), converter=log.meta.get("converter"))
 
@@ -224,9 +225,7 @@ def nominal_drag_acceleration(rotation: np.ndarray, velocity: np.ndarray, drag_1
         velocity: [m/s; ENU] (T, 3).
         drag_1_s: linear drag coefficient per sample [1/s] (T,) (`FlightData.nominal_drag_1_s`).
     """
-    body_velocity = np.einsum("tji,tj->ti", rotation, velocity)
-    body_velocity[:, 2] = 0.0  # the plugin's drag acts in the rotor plane only
-    return -np.einsum("tij,tj->ti", rotation, body_velocity) * drag_1_s[:, None]
+    return rotor_drag_acceleration(rotation, np.stack([drag_1_s, drag_1_s], axis=1), velocity)  # rotor plane only
 
 
 def _uniform(log: FlightLog) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray | None]:

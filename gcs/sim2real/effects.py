@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from gcs.sim2real.data import FlightData
+from gcs.sim2real.data import FlightData, nominal_drag_acceleration
 from gcs.sim2real.signals import first_order_lag, fractional_delay
 from gcs.types import GRAVITY_M_S2
 
@@ -121,9 +121,7 @@ def nominal_base(flight: FlightData, u: np.ndarray) -> np.ndarray:
     base = u.copy()
     base[:, 2] -= GRAVITY_M_S2
     if np.any(flight.nominal_drag_1_s > 0):
-        body_velocity = np.einsum("tji,tj->ti", flight.rotation, flight.velocity)
-        body_velocity[:, 2] = 0.0  # the plugin's drag acts in the rotor plane only
-        base -= np.einsum("tij,tj->ti", flight.rotation, body_velocity) * flight.nominal_drag_1_s[:, None]
+        base += nominal_drag_acceleration(flight.rotation, flight.velocity, flight.nominal_drag_1_s)
     return base
 
 

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from gcs.sim_agents.drag import rotor_drag_acceleration
 from gcs.vehicle import EffectsConfig, VehicleConfig
 
 GROUND_EFFECT_MAX_FACTOR = 2.0
@@ -187,8 +188,7 @@ def drag_acceleration(velocity: np.ndarray, rotation: np.ndarray, effects: Effec
         rotation: R body->world, shape (N, 3, 3).
         effects: the per-agent coefficients.
     """
-    body = np.matmul(velocity[:, None, :], rotation)[:, 0, :]  # R^T v as a row vector
-    linear = -np.matmul(rotation, (effects.linear_drag * body)[:, :, None])[:, :, 0]
+    linear = rotor_drag_acceleration(rotation, effects.linear_drag, velocity)
     speed = np.sqrt(np.sum(velocity * velocity, axis=1))
     return linear - (effects.quadratic_drag * speed)[:, None] * velocity
 

@@ -11,12 +11,12 @@ from gcs.control import (
     RptConfig,
     hover_drag_coefficients,
     make_controller,
-    rotor_drag_acceleration,
     rpt_acceleration,
     rpt_axis_gains,
     rpt_gains,
 )
 from gcs.geometry import quat_to_rotation
+from gcs.sim_agents.drag import rotor_drag_acceleration
 from gcs.types import GRAVITY_M_S2, QuadState, TrajectorySample
 from gcs.vehicle import VehicleParams, load_vehicle
 

@@ -7,7 +7,9 @@ import math
 import numpy as np
 import pytest
 
+from gcs.geometry import quat_normalize, quat_to_rotation
 from gcs.sim_agents import EffectParams, Simulator
+from gcs.sim_agents.drag import rotor_drag_acceleration
 from gcs.sim_agents.effects import GROUND_EFFECT_MAX_FACTOR, downwash_acceleration, ground_effect_factor
 from gcs.types import GRAVITY_M_S2, AttitudeTarget, QuadState
 from gcs.vehicle import EffectsConfig, load_vehicle
@@ -187,3 +189,15 @@ def test_delay_line_delays_each_agent_by_its_own_steps():
     np.testing.assert_array_equal(outputs[1], [1.0, 0.0, 0.0])
     with pytest.raises(ValueError, match="latency"):
         DelayLine(np.array([-1.0]), dt=0.002, width=1)
+
+
+def test_one_drag_model_for_three_axes_and_for_the_rotor_plane():
+    """-R D R^T v with D = diag(d_x, d_y, d_z), and (d_x, d_y) meaning d_z = 0 (RPT, the feed-forward, the gap tool)."""
+    rng = np.random.default_rng(5)
+    rotation = quat_to_rotation(quat_normalize(rng.normal(size=(4, 4))))
+    velocity, drag = rng.normal(size=(4, 3)), rng.uniform(0.1, 0.6, (4, 3))
+    explicit = np.stack([-r @ np.diag(d) @ r.T @ v for r, d, v in zip(rotation, drag, velocity, strict=True)])
+    np.testing.assert_allclose(rotor_drag_acceleration(rotation, drag, velocity), explicit, atol=1e-12)
+    in_plane = drag * [1.0, 1.0, 0.0]
+    explicit = np.stack([-r @ np.diag(d) @ r.T @ v for r, d, v in zip(rotation, in_plane, velocity, strict=True)])
+    np.testing.assert_allclose(rotor_drag_acceleration(rotation, drag[:, :2], velocity), explicit, atol=1e-12)
