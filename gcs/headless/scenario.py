@@ -11,21 +11,31 @@ measured for the metrics. Pure with respect to files: `run_scenario` returns a
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from gcs.control.registry import make_controller
 from gcs.geometry import yaw_from_quat
+from gcs.headless.loop import ControlTick, ControlTiming, closed_loop
 from gcs.headless.scenario_file import PointMassSpec, ScenarioFile
-from gcs.planning.base import PlanningInput, PlanStatus
+from gcs.planning.base import Planner, PlanningInput, PlanStatus
 from gcs.planning.registry import make_planner
 from gcs.sim_agents.simulator import Simulator
-from gcs.types import QuadState, TrajectorySample
+from gcs.types import AttitudeTarget, QuadState, TrajectorySample
 from gcs.vehicle import load_vehicle
 from gcs.virtual_world.world import World
 from gcs.virtual_world.world_file import load_world
+
+
+@dataclass(frozen=True, slots=True)
+class PointMassState:
+    """Positions [m; ENU] (N, 3), velocities [m/s; ENU] (N, 3) and headings [rad] (N,) of point masses."""
+
+    position: np.ndarray
+    velocity: np.ndarray
+    yaw: np.ndarray
 
 
 class PointMassDynamics:
@@ -36,6 +46,10 @@ class PointMassDynamics:
         self.velocity = np.zeros_like(self.position)
         self.yaw = np.zeros(start.shape[0])
         self.spec, self.dt = spec, dt
+
+    @property
+    def state(self) -> PointMassState:
+        return PointMassState(self.position, self.velocity, self.yaw)
 
     def step(self, reference: TrajectorySample, steps: int) -> None:
         tau = self.spec.velocity_time_constant_s
@@ -51,32 +65,61 @@ class PointMassDynamics:
         self.yaw = np.asarray(reference.yaw, dtype=float).copy()
 
 
-class QuadrotorDynamics:
-    """Our simulator (DESIGN §2) with a position controller (DESIGN §3) in the loop."""
+class FollowReference:
+    """The law of point masses: they track the reference themselves, so the reference is the command."""
 
-    def __init__(self, spec: ScenarioFile, start: np.ndarray) -> None:
-        vehicle = load_vehicle(spec.vehicle)
-        state = QuadState.at_rest(start, rotor_speed_rad_s=vehicle.hover_rotor_speed_rad_s)
-        self.simulator = Simulator(vehicle, spec.count, rate_hz=spec.rates.physics_hz, seed=spec.seed,
-                                   initial_state=state)  # fmt: skip
-        self.controller = make_controller(spec.controller, self.simulator.params, spec.controller_config)
-        self.control_dt = 1.0 / spec.rates.control_hz
+    def compute(self, state: object, reference: TrajectorySample, dt: float) -> TrajectorySample:
+        return reference
 
-    @property
-    def position(self) -> np.ndarray:
-        return self.simulator.state.position
 
-    @property
-    def velocity(self) -> np.ndarray:
-        return self.simulator.state.velocity
+def _quadrotors(spec: ScenarioFile, start: np.ndarray) -> Simulator:
+    """Our simulator (DESIGN §2), every vehicle at rest at `start` with its rotors at hover speed."""
+    vehicle = load_vehicle(spec.vehicle)
+    state = QuadState.at_rest(start, rotor_speed_rad_s=vehicle.hover_rotor_speed_rad_s)
+    return Simulator(vehicle, spec.count, rate_hz=spec.rates.physics_hz, seed=spec.seed, initial_state=state)
 
-    @property
-    def yaw(self) -> np.ndarray:
-        return yaw_from_quat(self.simulator.state.quaternion)
 
-    def step(self, reference: TrajectorySample, steps: int) -> None:
-        command = self.controller.compute(self.simulator.state, reference, self.control_dt)
-        self.simulator.step(command, steps)
+def _kinematics(state: QuadState | PointMassState) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Copies of the positions (N, 3) [m] and velocities (N, 3) [m/s], and the headings (N,) [rad]."""
+    yaw = state.yaw if isinstance(state, PointMassState) else yaw_from_quat(state.quaternion)
+    return state.position.copy(), state.velocity.copy(), yaw
+
+
+class _PlanningTicks:
+    """The reference of each control tick: the planner updated every `controls_per_plan` ticks, then sampled.
+
+    Records each update's status and wall time, and whether every agent has reached its goal.
+    """
+
+    def __init__(
+        self, planner: Planner, spec: ScenarioFile, radius: np.ndarray, progress: Callable[[float], None] | None
+    ) -> None:
+        self.planner, self.spec, self.radius, self.progress = planner, spec, radius, progress
+        self.goals = spec.goal_positions()
+        self.controls_per_plan = max(1, round(spec.rates.control_hz / spec.rates.planning_hz))
+        self.statuses: list[np.ndarray] = []
+        self.calls_s: list[float] = []
+        self.messages: tuple[str, ...] = ("",) * spec.count
+        self.all_reached = False
+
+    def __call__(self, tick: int, time_s: float, state: QuadState | PointMassState) -> TrajectorySample:
+        if tick % self.controls_per_plan == 0:
+            self._update(time_s, state)
+        return self.planner.sample(time_s)
+
+    def _update(self, time_s: float, state: QuadState | PointMassState) -> None:
+        position, velocity, yaw = _kinematics(state)
+        active = np.ones(self.spec.count, dtype=bool)
+        inputs = PlanningInput(time_s, position, velocity, yaw, self.goals, active, self.radius)
+        began = time.perf_counter()
+        update = self.planner.update(inputs)
+        self.calls_s.append(time.perf_counter() - began)
+        self.statuses.append(update.status.copy())
+        self.messages = update.messages
+        if self.progress is not None:
+            self.progress(time_s)
+        stop = self.spec.stop_when_all_reached
+        self.all_reached = stop and _all_reached(update.status, position, self.goals, self.spec.goal_tolerance_m)
 
 
 @dataclass(frozen=True)
@@ -132,65 +175,55 @@ def run_scenario(
     """
     began = time.perf_counter()
     world = load_world(spec.world) if world is None else world
-    starts, goals = spec.start_positions(), spec.goal_positions()
-    n = spec.count
+    starts = spec.start_positions()
     radius_m = spec.collision_radius_m or load_vehicle(spec.vehicle).collision_radius_m
-    radius = np.full(n, float(radius_m))
-    planner = make_planner(spec.planner, world, spec.planner_config, count=n, seed=spec.seed)
-    steps_per_control = max(1, round(spec.rates.physics_hz / spec.rates.control_hz))
-    controls_per_plan = max(1, round(spec.rates.control_hz / spec.rates.planning_hz))
-    control_dt = steps_per_control / spec.rates.physics_hz
-    dynamics: PointMassDynamics | QuadrotorDynamics
-    if spec.dynamics == "point_mass":
-        dynamics = PointMassDynamics(starts, spec.point_mass, 1.0 / spec.rates.physics_hz)
-    else:
-        dynamics = QuadrotorDynamics(spec, starts)
-    ticks = round(spec.duration_s / control_dt)
-    positions, references, statuses, calls = [], [], [], []
-    times = []
-    last_messages: tuple[str, ...] = ("",) * n
-    active = np.ones(n, dtype=bool)
-    for tick in range(ticks):
-        t = tick * control_dt
-        position, velocity = dynamics.position.copy(), dynamics.velocity.copy()
-        if tick % controls_per_plan == 0:
-            inputs = PlanningInput(t, position, velocity, dynamics.yaw, goals, active, radius)
-            call_began = time.perf_counter()
-            update = planner.update(inputs)
-            calls.append(time.perf_counter() - call_began)
-            statuses.append(update.status.copy())
-            last_messages = update.messages
-            if progress is not None:
-                progress(t)
-            if spec.stop_when_all_reached and _all_reached(update.status, position, goals, spec.goal_tolerance_m):
-                times.append(t)
-                positions.append(position)
-                references.append(planner.sample(t).position)
-                break
-        reference = planner.sample(t)
-        times.append(t)
-        positions.append(position)
-        references.append(reference.position)
-        dynamics.step(reference, steps_per_control)
-    replan = np.asarray(getattr(planner, "replan_durations_s", []), dtype=float)
-    replan_cpu = np.asarray(getattr(planner, "replan_cpu_s", []), dtype=float)
-    sensing = np.asarray(getattr(planner, "sensing_durations_s", []), dtype=float)
+    radius = np.full(spec.count, float(radius_m))
+    planner = make_planner(spec.planner, world, spec.planner_config, count=spec.count, seed=spec.seed)
+    timing = ControlTiming.of(1.0 / spec.rates.physics_hz, spec.rates.control_hz, spec.duration_s)
+    planning = _PlanningTicks(planner, spec, radius, progress)
+    times, positions, references = [], [], []
+    for tick in _fly(spec, starts, planning, timing):
+        times.append(tick.time_s)
+        positions.append(tick.state.position.copy())
+        references.append(tick.reference.position)
+        if planning.all_reached:
+            break
     return ScenarioRun(
         spec=spec,
         world=world,
         t=np.array(times),
         position=np.stack(positions),
         reference=np.stack(references),
-        goal=goals,
+        goal=planning.goals,
         radius=radius,
-        status=np.stack(statuses),
-        messages=tuple(last_messages),
-        planner_call_s=np.array(calls),
-        replan_s=replan,
+        status=np.stack(planning.statuses),
+        messages=tuple(planning.messages),
+        planner_call_s=np.array(planning.calls_s),
+        replan_s=_timings(planner, "replan_durations_s"),
         wall_s=time.perf_counter() - began,
-        replan_cpu_s=replan_cpu,
-        sensing_s=sensing,
+        replan_cpu_s=_timings(planner, "replan_cpu_s"),
+        sensing_s=_timings(planner, "sensing_durations_s"),
     )
+
+
+def _fly(
+    spec: ScenarioFile, starts: np.ndarray, planning: _PlanningTicks, timing: ControlTiming
+) -> Iterator[ControlTick[QuadState, AttitudeTarget]] | Iterator[ControlTick[PointMassState, TrajectorySample]]:
+    """The closed loop of the scenario's dynamics: quadrotors with their controller, or point masses."""
+    ticks, control_dt_s, steps = timing.ticks, timing.control_dt_s, timing.steps_per_control
+    if spec.dynamics == "point_mass":
+        masses = PointMassDynamics(starts, spec.point_mass, 1.0 / spec.rates.physics_hz)
+        return closed_loop(
+            masses, FollowReference(), planning, ticks=ticks, control_dt_s=control_dt_s, steps_per_control=steps
+        )
+    simulator = _quadrotors(spec, starts)
+    controller = make_controller(spec.controller, simulator.params, spec.controller_config)
+    return closed_loop(simulator, controller, planning, ticks=ticks, control_dt_s=control_dt_s, steps_per_control=steps)
+
+
+def _timings(planner: Planner, name: str) -> np.ndarray:
+    """A planner's own timing record [s] where it keeps one (`replan_durations_s`, ...), else empty."""
+    return np.asarray(getattr(planner, name, []), dtype=float)
 
 
 def _all_reached(status: np.ndarray, position: np.ndarray, goals: np.ndarray, tolerance_m: float) -> bool:

@@ -18,6 +18,7 @@ import numpy as np
 from gcs.control.registry import make_controller
 from gcs.flightlog import FlightLog
 from gcs.geometry import quat_normalize
+from gcs.headless.loop import closed_loop
 from gcs.sim_agents import Simulator
 from gcs.types import QuadState, TrajectorySample
 from gcs.vehicle import EffectsConfig, VehicleConfig
@@ -52,16 +53,18 @@ def fly_references(
     steps = max(round(dt * sim.rate_hz), 1)
     reference = log.reference
     out = np.zeros((n, len(log), 3))
-    for k in range(len(log)):
+
+    def target(k: int, _time_s: float, _state: QuadState) -> TrajectorySample:
         row = reference[k]
-        target = TrajectorySample(
+        return TrajectorySample(
             position=np.tile(row[0:3], (n, 1)) + offset,
             velocity=np.tile(row[3:6], (n, 1)),
             acceleration=np.tile(row[6:9], (n, 1)),
             yaw=np.full(n, row[9]),
         )
-        out[:, k] = sim.state.position - offset
-        sim.step(control.compute(sim.state, target, dt), steps=steps)
+
+    for tick in closed_loop(sim, control, target, ticks=len(log), control_dt_s=dt, steps_per_control=steps):
+        out[:, tick.index] = tick.state.position - offset
     return out
 
 

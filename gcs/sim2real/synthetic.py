@@ -9,6 +9,7 @@ generator is injected; nothing here reads a clock.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -21,6 +22,7 @@ from gcs.control.references.curves import Circle, Lemniscate
 from gcs.control.registry import load_controller_config, make_controller
 from gcs.flightlog import FlightLog
 from gcs.geometry import quat_multiply, quat_normalize
+from gcs.headless.loop import closed_loop
 from gcs.sim_agents import Simulator
 from gcs.types import QuadState, TrajectorySample
 from gcs.vehicle import EffectsConfig, VehicleConfig
@@ -151,24 +153,19 @@ def fly(
     steps = round(sim.rate_hz / control_rate_hz)
     count = round(duration_s / dt)
     columns = {name: np.zeros((count, n, width)) for name, width in (("p", 3), ("q", 4), ("T", 1), ("sp", 10))}
-    for k in range(count):
-        samples = [r.sample(k * dt) for r in references]
-        target = TrajectorySample(
-            position=np.stack([s.position for s in samples]) + offset,
-            velocity=np.stack([s.velocity for s in samples]),
-            acceleration=np.stack([s.acceleration for s in samples]),
-            yaw=np.array([float(s.yaw) for s in samples]),
-            yaw_rate=np.array([float(s.yaw_rate) for s in samples]),
-            jerk=np.stack([s.jerk for s in samples]),
-        )
-        command = control.compute(sim.state, target, dt)
-        columns["p"][k] = sim.state.position - offset
-        columns["q"][k] = sim.state.quaternion
-        columns["T"][k, :, 0] = command.thrust
+
+    def targets(_tick: int, time_s: float, _state: QuadState) -> TrajectorySample:
+        samples = TrajectorySample.stack([r.sample(time_s) for r in references])
+        return dataclasses.replace(samples, position=samples.position + offset)
+
+    for tick in closed_loop(sim, control, targets, ticks=count, control_dt_s=dt, steps_per_control=steps):
+        k, target = tick.index, tick.reference
+        columns["p"][k] = tick.state.position - offset
+        columns["q"][k] = tick.state.quaternion
+        columns["T"][k, :, 0] = tick.command.thrust
         columns["sp"][k] = np.concatenate(
             [target.position - offset, target.velocity, target.acceleration, target.yaw[:, None]], axis=1
         )
-        sim.step(command, steps=steps)
     logs: list[list[FlightLog]] = [[] for _ in jobs]
     for i, j in enumerate(owner):
         job = jobs[j]
