@@ -23,6 +23,7 @@ LAYERS: dict[str, int] = {
     "geometry": 0,
     "frames": 0,
     "config_files": 0,
+    "registry": 0,
     "vehicle": 0,
     "flightlog": 0,
     # 1: pure cores
