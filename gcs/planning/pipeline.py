@@ -41,18 +41,16 @@ from __future__ import annotations
 
 import time
 from collections import deque
-from typing import Annotated, Literal
 
 import numpy as np
-from pydantic import Field, model_validator
 
 from gcs.planning.backend import BackendLimits, braking, fit_in_corridor
 from gcs.planning.base import Planner, PlanningInput, PlanStatus, PlanUpdate
-from gcs.planning.config import NonNegativeFloat, PlannerConfig, PositiveFloat
 from gcs.planning.grid import PlanningGrid
+from gcs.planning.pipeline_config import PipelineConfig
 from gcs.planning.pipeline_search import AgentSearch
+from gcs.planning.pipeline_sensing import PipelineSensing
 from gcs.planning.sensed_grids import SensedGrids
-from gcs.planning.sensing_config import SensingConfig
 from gcs.planning.trajectory import Polynomial, TrajectoryBank
 from gcs.types import TrajectorySample
 from gcs.virtual_world.goals import goal_rejection
@@ -69,52 +67,6 @@ _CULL_SLACK_M2 = 1e-9
 """Rounding allowance of the swept-box cull in the conflict check [m^2]."""
 _HELD_POINT_M = 0.01
 """Positions of a stationary agent closer than this [m] block as one point (keep-out cells)."""
-
-
-class PipelineConfig(PlannerConfig):
-    """Parameters of the `pipeline` planner (configs/planners/pipeline.yaml)."""
-
-    planner: Literal["pipeline"] = "pipeline"
-    resolution_m: PositiveFloat = 0.2
-    safety_margin_m: NonNegativeFloat = 0.25
-    """Obstacle inflation beyond the largest agent radius [m]; covers half a cell diagonal and tracking error."""
-    min_altitude_m: NonNegativeFloat = 0.3
-    clearance_weight: NonNegativeFloat = 0.0
-    """Extra cost per metre of path at zero clearance beyond the inflation [-] (A* clearance cost)."""
-    clearance_reference_m: PositiveFloat = 0.6
-    """Clearance beyond the inflation [m] from which moves cost only their length."""
-    max_speed_m_s: PositiveFloat = 2.0
-    max_acceleration_m_s2: PositiveFloat = 3.0
-    time_factor: Annotated[float, Field(ge=1.0, allow_inf_nan=False)] = 1.3
-    """Stretch of the trapezoid time allocation of the back-end [-]."""
-    corridor_growth_m: NonNegativeFloat = 1.0
-    max_expansions: int = Field(default=150_000, gt=0)
-    heuristic_weight: Annotated[float, Field(ge=1.0, allow_inf_nan=False)] = 1.2
-    """A* heuristic weight w [-]: 1 is optimal A*; w > 1 weighted A* (cost <= w x optimal, far fewer expansions).
-    1.2 meets the replan-time target (benchmarks/planning.py); keep configs/planners/pipeline.yaml the same."""
-    goal_tolerance_m: PositiveFloat = 0.2
-    stray_threshold_m: PositiveFloat = 1.0
-    """Replan from the measured state when the agent is this far from its reference [m]."""
-    inter_agent_margin_m: NonNegativeFloat = 0.3
-    """Added to r_i + r_j in the trajectory conflict check [m]."""
-    conflict_horizon_s: PositiveFloat = 4.0
-    conflict_dt_s: PositiveFloat = 0.1
-    retime_factors: tuple[PositiveFloat, ...] = (1.5, 2.2)
-    yield_window_s: NonNegativeFloat = 1.0
-    """Within this time ahead [s] an agent also avoids higher-id agents (they cannot dodge at once)."""
-    detour: bool = True
-    retry_interval_s: PositiveFloat = 1.0
-    """How often agents in NO_PATH or stopped retry [s]."""
-    map: Literal["world", "sensed"] = "world"
-    """What agents plan on: the known world, or each agent's log-odds map of what its sensor saw."""
-    sensing: SensingConfig = SensingConfig()
-    """The sensor and map of `map: sensed` (the map's voxels are the planning cells, `resolution_m`)."""
-
-    @model_validator(mode="after")
-    def _sensed_needs_no_clearance_field(self) -> PipelineConfig:
-        if self.map == "sensed" and self.clearance_weight > 0.0:
-            raise ValueError("clearance_weight > 0 needs map: world (a sensed map has no distance field); set it to 0")
-        return self
 
 
 TIMING_HISTORY = 100_000
@@ -140,11 +92,11 @@ class PipelinePlanner(Planner):
         self.config = config
         self.count = count
         self._search: AgentSearch | None = None
-        self._sensed: SensedGrids | None = None
-        self._rng = np.random.default_rng(seed)
         self._inflation_m = -1.0
         self.sensing_durations_s: deque[float] = deque(maxlen=TIMING_HISTORY)
         """Wall-clock time of the latest sensing + map updates (`map: sensed`, all agents at once) [s]."""
+        self._sensing = None if config.map == "world" else (
+            PipelineSensing(config, count, np.random.default_rng(seed), self.sensing_durations_s))  # fmt: skip
         self._bank: TrajectoryBank | None = None
         self._horizon_cache: tuple[np.ndarray, np.ndarray] | None = None
         """This update's horizon times (T,) [s] and planned positions (T, N, 3) [m] (see `_conflicts`)."""
@@ -169,12 +121,8 @@ class PipelinePlanner(Planner):
         # so the first replan in a loop does not pay for it. Imported here so that only that process loads numba.
         from gcs.planning.astar_compiled import warm_up
 
-        self.compile_s = warm_up()
+        self.compile_s = warm_up() + (0.0 if self._sensing is None else self._sensing.warm_up())
         """Time the kernel warm-up took at construction [s] (JIT compile, or loading the cached code)."""
-        if config.map == "sensed":
-            from gcs.planning.sensed_compiled import warm_up as warm_up_sensing
-
-            self.compile_s += warm_up_sensing()
 
     # -- grid and limits ------------------------------------------------------------------------------
     def prepare(self, radius_m: np.ndarray) -> None:
@@ -200,38 +148,19 @@ class PipelinePlanner(Planner):
                 heuristic_weight=self.config.heuristic_weight,
             )
             self._inflation_m = inflation
-            if self.config.map == "sensed":
-                self._ensure_sensed(inflation)
+            if self._sensing is not None:
+                self._sensing.ensure(self.world, inflation)
         return self._search
-
-    def _ensure_sensed(self, inflation_m: float) -> None:
-        """Create (or re-inflate) the agents' sensed grids over the obstacle-free world (geofence, ground)."""
-        if self._sensed is not None:
-            self._sensed.set_inflation(inflation_m)
-            return
-        c = self.config
-        known = World(bounds=self.world.bounds, geofence=self.world.geofence)  # no obstacles: those are sensed
-        base = PlanningGrid.build(known, resolution_m=c.resolution_m, inflation_m=0.0, min_altitude_m=c.min_altitude_m)
-        self._sensed = SensedGrids(
-            base, self.count, inflation_m, c.sensing.range_sensor(),
-            range_noise_std_m=c.sensing.range_noise_std_m, rng=self._rng,
-        )  # fmt: skip
 
     def _search_for(self, agent: int) -> AgentSearch:
         """The search an agent plans with: the shared world one, or its own sensed one."""
         assert self._search is not None
-        if self._sensed is None:
-            return self._search
-        c = self.config
-        return self._sensed.search(
-            agent, corridor_growth_m=c.corridor_growth_m, max_expansions=c.max_expansions,
-            heuristic_weight=c.heuristic_weight,
-        )  # fmt: skip
+        return self._search if self._sensing is None else self._sensing.search(agent)
 
     @property
     def sensed(self) -> SensedGrids | None:
         """The agents' sensed maps and grids (`map: sensed`, after the first update), for drawing and tests."""
-        return self._sensed
+        return None if self._sensing is None else self._sensing.grids
 
     def _limits(self, radius: float, time_factor: float) -> BackendLimits:
         c = self.config
@@ -316,25 +245,17 @@ class PipelinePlanner(Planner):
 
     # -- planning one agent ---------------------------------------------------------------------------
     def _plan_agent(self, agent: int, inputs: PlanningInput, start: list[np.ndarray], stationary: np.ndarray) -> None:
-        assert self._bank is not None
+        """Plan one agent from `start` (p, v, a) around the obstacles and the other agents (see the module doc)."""
         search, radius = self._search_for(agent), float(inputs.radius[agent])
         p, v, a = start
-        others = np.flatnonzero(stationary & (np.arange(self.count) != agent))
-        keep_out = radius + inputs.radius[others] + self.config.inter_agent_margin_m if others.size else np.zeros(0)
-        pieces = [np.zeros(0, dtype=np.int64)]
-        # An agent already inside the keep-out of a holding one is let out (not walled in).
-        walls = np.linalg.norm(inputs.position[others] - p, axis=1) > keep_out + search.grid.resolution_m
-        walled, walled_keep_out = others[walls], keep_out[walls]
-        for r in np.unique(walled_keep_out):  # one call per distinct keep-out radius (usually one)
-            pieces.append(search.blocked_cells(self._held_points(walled[walled_keep_out == r], inputs), float(r)))
-        blocked = np.concatenate(pieces)
+        walled, keep_out, blocked = self._keep_outs(agent, inputs, stationary, search, p)
         goal = self._goal[agent]
         factors = (self.config.time_factor, *(self.config.time_factor * f for f in self.config.retime_factors))
         outcome = search.plan(p, v, a, inputs.time_s, goal, self._limits(radius, factors[0]), blocked)
         if outcome.polynomial is None:
             message = outcome.message
             if outcome.goal_blocked:
-                occupants = self._goal_occupants(search, goal, walled, walled_keep_out, inputs)
+                occupants = self._goal_occupants(search, goal, walled, keep_out, inputs)
                 message = f"goal slot occupied by agent(s) {', '.join(str(int(j)) for j in occupants)}"
             self._stop(agent, inputs, start, outcome.status, message)
             return
@@ -363,21 +284,9 @@ class PipelinePlanner(Planner):
                 candidate, slowed = retimed, True
                 hit, when = self._candidate_conflicts(agent, candidate, inputs, stationary)
         if hit.size and self.config.detour:
-            detour_pieces = [blocked]
-            for j, t_hit in zip(hit, when, strict=True):
-                window = np.linspace(t_hit - 1.0, t_hit + 1.0, 9)
-                predicted = self._bank.polynomial(int(j)).sample(np.maximum(window, inputs.time_s))[0]
-                r = radius + float(inputs.radius[j]) + self.config.inter_agent_margin_m
-                detour_pieces.append(search.blocked_cells(predicted, r))
-            detour_blocked = np.concatenate(detour_pieces)
-            detour = search.plan(
-                p, v, a, inputs.time_s, goal, self._limits(radius, factors[0]), detour_blocked,
-                corridor_avoids_blocked=True,
-            )  # fmt: skip
-            if detour.polynomial is not None:
-                d_hit, _ = self._candidate_conflicts(agent, detour.polynomial, inputs, stationary)
-                if d_hit.size == 0:
-                    candidate, hit, slowed = detour.polynomial, d_hit, False
+            detour = self._detour(agent, inputs, start, stationary, search, blocked, hit, when, factors[0])
+            if detour is not None:
+                candidate, hit, slowed = detour, np.zeros(0, dtype=np.int64), False
         if hit.size:
             names = ", ".join(str(int(j)) for j in hit)
             if np.all(stationary[hit]):  # they will not move out of the way by themselves: say so
@@ -391,6 +300,52 @@ class PipelinePlanner(Planner):
         self._retry_at_s[agent] = np.inf
         # A slowed (re-timed) plan is retried at full speed once the conflict may have passed.
         self._speedup_at_s[agent] = inputs.time_s + self.config.retry_interval_s if slowed else np.inf
+
+    def _keep_outs(
+        self, agent: int, inputs: PlanningInput, stationary: np.ndarray, search: AgentSearch, position: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The stationary agents that wall `agent` in, their keep-out radii [m] and the cells they block."""
+        radius = float(inputs.radius[agent])
+        others = np.flatnonzero(stationary & (np.arange(self.count) != agent))
+        keep_out = radius + inputs.radius[others] + self.config.inter_agent_margin_m if others.size else np.zeros(0)
+        pieces = [np.zeros(0, dtype=np.int64)]
+        # An agent already inside the keep-out of a holding one is let out (not walled in).
+        walls = np.linalg.norm(inputs.position[others] - position, axis=1) > keep_out + search.grid.resolution_m
+        walled, walled_keep_out = others[walls], keep_out[walls]
+        for r in np.unique(walled_keep_out):  # one call per distinct keep-out radius (usually one)
+            pieces.append(search.blocked_cells(self._held_points(walled[walled_keep_out == r], inputs), float(r)))
+        return walled, walled_keep_out, np.concatenate(pieces)
+
+    def _detour(
+        self,
+        agent: int,
+        inputs: PlanningInput,
+        start: list[np.ndarray],
+        stationary: np.ndarray,
+        search: AgentSearch,
+        blocked: np.ndarray,
+        hit: np.ndarray,
+        when: np.ndarray,
+        time_factor: float,
+    ) -> Polynomial | None:
+        """A plan round the conflicting agents' predicted positions near the conflicts, if one is free of conflicts."""
+        assert self._bank is not None
+        radius = float(inputs.radius[agent])
+        detour_pieces = [blocked]
+        for j, t_hit in zip(hit, when, strict=True):
+            window = np.linspace(t_hit - 1.0, t_hit + 1.0, 9)
+            predicted = self._bank.polynomial(int(j)).sample(np.maximum(window, inputs.time_s))[0]
+            r = radius + float(inputs.radius[j]) + self.config.inter_agent_margin_m
+            detour_pieces.append(search.blocked_cells(predicted, r))
+        p, v, a = start
+        detour = search.plan(
+            p, v, a, inputs.time_s, self._goal[agent], self._limits(radius, time_factor), np.concatenate(detour_pieces),
+            corridor_avoids_blocked=True,
+        )  # fmt: skip
+        if detour.polynomial is None:
+            return None
+        d_hit, _ = self._candidate_conflicts(agent, detour.polynomial, inputs, stationary)
+        return detour.polynomial if d_hit.size == 0 else None
 
     def _held_points(self, agents: np.ndarray, inputs: PlanningInput) -> np.ndarray:
         """Where stationary `agents` are [m] (M, 3): measured now and their broadcast (hold or braking)
@@ -454,54 +409,21 @@ class PipelinePlanner(Planner):
             self._bank = TrajectoryBank(inputs.position, t)
             self._bank.yaw = np.asarray(inputs.yaw, dtype=float).copy()
         self._ensure_search(inputs.radius)
-        newly_blocked = self._sense(inputs)
+        sensing = self._sensing
+        newly_blocked = np.zeros(0, dtype=np.int64) if sensing is None else sensing.sense(self.world, inputs)
         self._horizon_cache = None  # filled by the conflict check below, after the goal and status changes
-        bank = self._bank
         static = inputs.static if inputs.static.size else np.zeros(self.count, dtype=bool)
         controlled = np.asarray(inputs.active, dtype=bool) & ~static
-        reference = bank.sample(t)
-        end_time = bank.end_time_s()
-        replanned = np.zeros(self.count, dtype=bool)
-        need = np.zeros(self.count, dtype=bool)
-        urgency = np.full(self.count, _NOT_NEEDED, dtype=np.int64)
+        reference = self._bank.sample(t)
+        end_time = self._bank.end_time_s()
         stray = np.linalg.norm(inputs.position - reference.position, axis=1) > self.config.stray_threshold_m
-        for i in range(self.count):
-            goal = np.asarray(inputs.goal[i], dtype=float)
-            if not controlled[i] or not np.all(np.isfinite(goal)):
-                was_idle = self._status[i] == PlanStatus.IDLE and not np.any(np.isfinite(self._goal[i]))
-                self._goal[i] = np.nan
-                if not controlled[i]:
-                    self._hold(i, inputs.position[i], t, PlanStatus.IDLE, "not controlled by the planner")
-                elif not was_idle:
-                    self._stop(i, inputs, self._start(i, reference, inputs, False), PlanStatus.IDLE, "no goal")
-                    self._retry_at_s[i] = np.inf
-                replanned[i] = not was_idle
-                continue
-            if not np.all(np.isfinite(self._goal[i])) or np.linalg.norm(goal - self._goal[i]) > _GOAL_CHANGE_M:
-                self._goal[i] = goal
-                reason = goal_rejection(self.world, goal, float(inputs.radius[i]))
-                if reason is not None:
-                    self._stop(i, inputs, self._start(i, reference, inputs, False), PlanStatus.REJECTED, reason)
-                    self._retry_at_s[i] = np.inf
-                    replanned[i] = True
-                else:
-                    need[i], urgency[i] = True, _URGENCY_NEW_GOAL
-                continue
-            status = self._status[i]
-            if status == PlanStatus.REJECTED:
-                continue
-            if np.isfinite(self._retry_at_s[i]):
-                need[i] = t >= self._retry_at_s[i]
-                urgency[i] = _URGENCY_RETRY
-            elif status == PlanStatus.TRACKING:
-                need[i] = bool(stray[i]) or t >= self._speedup_at_s[i]
-                urgency[i] = _URGENCY_STRAYED if stray[i] else _URGENCY_RETRY
-                tolerance = self.config.goal_tolerance_m
-                close = np.linalg.norm(inputs.position[i] - goal) <= tolerance
-                if not need[i] and t >= end_time[i] and close:
-                    self._status[i] = PlanStatus.REACHED
-                elif not need[i] and t >= end_time[i] and np.linalg.norm(reference.position[i] - goal) > tolerance:
-                    need[i], urgency[i] = True, _URGENCY_RETRY  # the trajectory ended short of the goal: retry
+        triage = [
+            self._triage(i, inputs, reference, bool(controlled[i]), bool(stray[i]), float(end_time[i]))
+            for i in range(self.count)
+        ]
+        need = np.array([n for n, _, _ in triage], dtype=bool)
+        urgency = np.array([u for _, u, _ in triage], dtype=np.int64)
+        replanned = np.array([r for _, _, r in triage], dtype=bool)
         # Stopped agents (braking, waiting to retry) hold too: everyone avoids them.
         stationary = (
             ~controlled
@@ -510,25 +432,92 @@ class PipelinePlanner(Planner):
         )
         moving = controlled & (self._status == PlanStatus.TRACKING) & ~np.isfinite(self._retry_at_s)
         conflict = moving & np.any(self._conflicts(inputs, stationary, reference.position), axis=1)
-        conflict |= moving & self._sensed_invalid(newly_blocked, t, end_time)
+        if sensing is not None:
+            conflict |= moving & sensing.invalidated(newly_blocked, self._bank, t, end_time)
         need |= conflict
         urgency[conflict] = _URGENCY_CONFLICT
-        # Queued from earlier updates (still controlled, with the same goal): keep the more urgent class.
+        order = self._replan_order(need, urgency, controlled, replanned, t)
+        self._replan_in_order(order, urgency, inputs, reference, stray, stationary, replanned, update_began)
+        return PlanUpdate(status=self._status.copy(), messages=tuple(self._messages), replanned=replanned)
+
+    def _triage(
+        self, i: int, inputs: PlanningInput, reference: TrajectorySample, controlled: bool, strayed: bool, end_s: float
+    ) -> tuple[bool, int, bool]:
+        """Agent i at this update: (needs a replan, its urgency class, its trajectory changed already)."""
+        goal = np.asarray(inputs.goal[i], dtype=float)
+        if not controlled or not np.all(np.isfinite(goal)):
+            return False, _NOT_NEEDED, self._release(i, inputs, reference, controlled)
+        if not np.all(np.isfinite(self._goal[i])) or np.linalg.norm(goal - self._goal[i]) > _GOAL_CHANGE_M:
+            self._goal[i] = goal
+            reason = goal_rejection(self.world, goal, float(inputs.radius[i]))
+            if reason is None:
+                return True, _URGENCY_NEW_GOAL, False
+            self._stop(i, inputs, self._start(i, reference, inputs, False), PlanStatus.REJECTED, reason)
+            self._retry_at_s[i] = np.inf
+            return False, _NOT_NEEDED, True
+        status, t = self._status[i], float(inputs.time_s)
+        if status == PlanStatus.REJECTED:
+            return False, _NOT_NEEDED, False
+        if np.isfinite(self._retry_at_s[i]):
+            return bool(t >= self._retry_at_s[i]), _URGENCY_RETRY, False
+        if status != PlanStatus.TRACKING:
+            return False, _NOT_NEEDED, False
+        need = strayed or bool(t >= self._speedup_at_s[i])
+        urgency = _URGENCY_STRAYED if strayed else _URGENCY_RETRY
+        tolerance = self.config.goal_tolerance_m
+        if not need and t >= end_s and np.linalg.norm(inputs.position[i] - goal) <= tolerance:
+            self._status[i] = PlanStatus.REACHED
+        elif not need and t >= end_s and np.linalg.norm(reference.position[i] - goal) > tolerance:
+            need, urgency = True, _URGENCY_RETRY  # the trajectory ended short of the goal: retry
+        return need, urgency, False
+
+    def _release(self, i: int, inputs: PlanningInput, reference: TrajectorySample, controlled: bool) -> bool:
+        """Agent i has no goal or is not the planner's: hold it (or stop it there); whether its trajectory changed."""
+        was_idle = self._status[i] == PlanStatus.IDLE and not np.any(np.isfinite(self._goal[i]))
+        self._goal[i] = np.nan
+        if not controlled:
+            self._hold(i, inputs.position[i], float(inputs.time_s), PlanStatus.IDLE, "not controlled by the planner")
+        elif not was_idle:
+            self._stop(i, inputs, self._start(i, reference, inputs, False), PlanStatus.IDLE, "no goal")
+            self._retry_at_s[i] = np.inf
+        return not was_idle
+
+    def _replan_order(
+        self, need: np.ndarray, urgency: np.ndarray, controlled: np.ndarray, replanned: np.ndarray, time_s: float
+    ) -> np.ndarray:
+        """The agents to replan, most urgent first and, within a class, the longest waiting first.
+
+        Agents queued by earlier updates (still controlled, with the same goal) join, in the more urgent
+        of their two classes; `urgency` is updated in place.
+        """
         has_goal = np.all(np.isfinite(self._goal), axis=1)
         queued = (self._queued < _NOT_NEEDED) & controlled & has_goal & ~replanned
         queued &= self._status != PlanStatus.REJECTED
         need |= queued
-        urgency = np.where(queued, np.minimum(urgency, self._queued), np.where(need, urgency, _NOT_NEEDED))
-        self._waiting_since_s = np.where(need, np.minimum(self._waiting_since_s, t), np.inf)
+        urgency[:] = np.where(queued, np.minimum(urgency, self._queued), np.where(need, urgency, _NOT_NEEDED))
+        self._waiting_since_s = np.where(need, np.minimum(self._waiting_since_s, time_s), np.inf)
         order = np.flatnonzero(need)
-        order = order[np.lexsort((self._waiting_since_s[order], urgency[order]))]
+        return order[np.lexsort((self._waiting_since_s[order], urgency[order]))]
+
+    def _replan_in_order(
+        self,
+        order: np.ndarray,
+        urgency: np.ndarray,
+        inputs: PlanningInput,
+        reference: TrajectorySample,
+        stray: np.ndarray,
+        stationary: np.ndarray,
+        replanned: np.ndarray,
+        update_began_s: float,
+    ) -> None:
+        """Replan the agents of `order` while the update budget lasts, the rest queued for the next update."""
         budget = self.update_budget_s
         self._queued[:] = _NOT_NEEDED
         for rank, agent in enumerate(order.tolist()):
-            elapsed = time.perf_counter() - update_began
+            elapsed = time.perf_counter() - update_began_s
             if budget is not None and rank > 0 and elapsed + self._replan_estimate_s > budget:
                 self._defer(order[rank:], urgency)
-                break
+                return
             began, began_cpu = time.perf_counter(), time.thread_time()
             self._plan_agent(agent, inputs, self._start(agent, reference, inputs, bool(stray[agent])), stationary)
             took = time.perf_counter() - began
@@ -539,29 +528,6 @@ class PipelinePlanner(Planner):
             self._waiting_since_s[agent] = np.inf
             replanned[agent] = True
             stationary[agent] = self._status[agent] != PlanStatus.TRACKING or np.isfinite(self._retry_at_s[agent])
-        return PlanUpdate(status=self._status.copy(), messages=tuple(self._messages), replanned=replanned)
-
-    def _sense(self, inputs: PlanningInput) -> np.ndarray:
-        """`map: sensed`: every agent senses from its pose now; the cells that became blocked (see `SensedGrids`)."""
-        if self._sensed is None:
-            return np.zeros(0, dtype=np.int64)
-        began = time.perf_counter()
-        newly_blocked = self._sensed.sense(self.world, inputs.position, inputs.yaw)
-        self.sensing_durations_s.append(time.perf_counter() - began)
-        return newly_blocked
-
-    def _sensed_invalid(self, newly_blocked: np.ndarray, time_s: float, end_time_s: np.ndarray) -> np.ndarray:
-        """(N,) bool: the rest of the agent's trajectory passes a cell a newly sensed obstacle blocked."""
-        if self._sensed is None or newly_blocked.size == 0:
-            return np.zeros(self.count, dtype=bool)
-        assert self._bank is not None
-        # Samples a third of a cell apart at full speed, so no blocked cell is stepped over.
-        step_s = self.config.resolution_m / (3.0 * self.config.max_speed_m_s)
-        last_s = float(np.max(end_time_s)) if end_time_s.size else time_s
-        times = time_s + np.arange(0.0, max(last_s - time_s, 0.0) + step_s, step_s)
-        positions = self._bank.positions(times)  # (T, N, 3)
-        relevant = times[:, None] <= end_time_s[None, :] + step_s
-        return self._sensed.crossed(newly_blocked, positions, relevant)
 
     def _defer(self, agents: np.ndarray, urgency: np.ndarray) -> None:
         """Queue agents for the next update; they keep their trajectory (a REACHED one is no longer reached)."""

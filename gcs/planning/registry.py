@@ -12,7 +12,8 @@ from gcs.planning.apf3d import Apf3dConfig, Apf3dPlanner
 from gcs.planning.base import Planner
 from gcs.planning.config import PlannerConfig
 from gcs.planning.olfati_saber import OlfatiSaberConfig, OlfatiSaberPlanner
-from gcs.planning.pipeline import PipelineConfig, PipelinePlanner
+from gcs.planning.pipeline import PipelinePlanner
+from gcs.planning.pipeline_config import PipelineConfig
 from gcs.planning.reynolds import ReynoldsConfig, ReynoldsPlanner
 from gcs.planning.shapes import ShapesConfig, ShapesPlanner
 from gcs.registry import ConfigSource, Registry
