@@ -115,53 +115,8 @@ def read_flight_log(path: str | Path) -> FlightLog:
     if not path.is_file():
         raise FlightLogError(f"{path}: no such file")
     meta = _read_sidecar(path)
-    with path.open(newline="") as handle:
-        reader = csv.reader(handle)
-        try:
-            header = [name.strip() for name in next(reader)]
-        except StopIteration:
-            raise FlightLogError(f"{path}: empty file, expected a header row") from None
-        rows = list(reader)
-    missing = [name for name in REQUIRED_COLUMNS if name not in header]
-    if missing:
-        raise FlightLogError(f"{path}: missing column(s) {', '.join(missing)} (header: {', '.join(header)})")
-    duplicated = sorted({name for name in header if header.count(name) > 1})
-    if duplicated:
-        raise FlightLogError(f"{path}: duplicated column(s) {', '.join(duplicated)}")
-    if len(rows) < 2:
-        raise FlightLogError(f"{path}: {len(rows)} data row(s); a flight needs at least 2")
-    index = {name: i for i, name in enumerate(header)}
-    table = np.empty((len(rows), len(header)))
-    for row_number, row in enumerate(rows, start=2):
-        if len(row) != len(header):
-            raise FlightLogError(f"{path}: line {row_number} has {len(row)} values, the header has {len(header)}")
-        for i, text in enumerate(row):
-            try:
-                table[row_number - 2, i] = float(text)
-            except ValueError:
-                raise FlightLogError(
-                    f"{path}: line {row_number}, column {header[i]!r}: not a number: {text!r}"
-                ) from None
-
-    def column(name: str) -> np.ndarray:
-        values = table[:, index[name]]
-        bad = np.flatnonzero(~np.isfinite(values))
-        if bad.size:
-            raise FlightLogError(
-                f"{path}: column {name!r} has {bad.size} NaN/infinite value(s), first at line {bad[0] + 2}"
-            )
-        return values
-
-    def group(names: tuple[str, ...], label: str) -> np.ndarray | None:
-        present = [name for name in names if name in index]
-        if not present:
-            return None
-        if len(present) != len(names):
-            absent = [name for name in names if name not in index]
-            raise FlightLogError(f"{path}: {label} columns are incomplete: missing {', '.join(absent)}")
-        return np.stack([column(name) for name in names], axis=1)
-
-    t = column("t")
+    table = _Table.read(path)
+    t = table.column("t")
     steps = np.diff(t)
     if np.any(steps <= 0):
         first = int(np.flatnonzero(steps <= 0)[0])
@@ -169,22 +124,82 @@ def read_flight_log(path: str | Path) -> FlightLog:
             f"{path}: column 't' is not strictly increasing: line {first + 3} has t={t[first + 1]!r} "
             f"after t={t[first]!r}"
         )
-    position = np.stack([column(name) for name in ("px", "py", "pz")], axis=1)
-    quaternion = np.stack([column(name) for name in ("qw", "qx", "qy", "qz")], axis=1)
-    thrust = column("thrust")
     log = FlightLog(
         t=t,
-        position=position,
-        quaternion=quaternion,
-        thrust=thrust,
-        velocity=group(VELOCITY_COLUMNS, "velocity"),
-        body_rates=group(BODY_RATE_COLUMNS, "body-rate"),
-        reference=group(REFERENCE_COLUMNS, "reference"),
+        position=table.columns(("px", "py", "pz")),
+        quaternion=table.columns(("qw", "qx", "qy", "qz")),
+        thrust=table.column("thrust"),
+        velocity=table.group(VELOCITY_COLUMNS, "velocity"),
+        body_rates=table.group(BODY_RATE_COLUMNS, "body-rate"),
+        reference=table.group(REFERENCE_COLUMNS, "reference"),
         meta=meta,
         source=str(path),
     )
     _check_plausible(path, log)
     return log
+
+
+@dataclass(frozen=True)
+class _Table:
+    """The numbers of a flight-log CSV (rows, columns) by column name, read and checked."""
+
+    path: Path
+    header: list[str]
+    values: np.ndarray
+
+    @staticmethod
+    def read(path: Path) -> _Table:
+        with path.open(newline="") as handle:
+            reader = csv.reader(handle)
+            try:
+                header = [name.strip() for name in next(reader)]
+            except StopIteration:
+                raise FlightLogError(f"{path}: empty file, expected a header row") from None
+            rows = list(reader)
+        missing = [name for name in REQUIRED_COLUMNS if name not in header]
+        if missing:
+            raise FlightLogError(f"{path}: missing column(s) {', '.join(missing)} (header: {', '.join(header)})")
+        duplicated = sorted({name for name in header if header.count(name) > 1})
+        if duplicated:
+            raise FlightLogError(f"{path}: duplicated column(s) {', '.join(duplicated)}")
+        if len(rows) < 2:
+            raise FlightLogError(f"{path}: {len(rows)} data row(s); a flight needs at least 2")
+        values = np.empty((len(rows), len(header)))
+        for row_number, row in enumerate(rows, start=2):
+            if len(row) != len(header):
+                raise FlightLogError(f"{path}: line {row_number} has {len(row)} values, the header has {len(header)}")
+            for i, text in enumerate(row):
+                try:
+                    values[row_number - 2, i] = float(text)
+                except ValueError:
+                    raise FlightLogError(
+                        f"{path}: line {row_number}, column {header[i]!r}: not a number: {text!r}"
+                    ) from None
+        return _Table(path, header, values)
+
+    def column(self, name: str) -> np.ndarray:
+        """The finite values of one column (T,)."""
+        values = self.values[:, self.header.index(name)]
+        bad = np.flatnonzero(~np.isfinite(values))
+        if bad.size:
+            raise FlightLogError(
+                f"{self.path}: column {name!r} has {bad.size} NaN/infinite value(s), first at line {bad[0] + 2}"
+            )
+        return values
+
+    def columns(self, names: tuple[str, ...]) -> np.ndarray:
+        """Several columns side by side (T, k)."""
+        return np.stack([self.column(name) for name in names], axis=1)
+
+    def group(self, names: tuple[str, ...], label: str) -> np.ndarray | None:
+        """An optional group of columns (T, k): all of them, or None when none is there."""
+        present = [name for name in names if name in self.header]
+        if not present:
+            return None
+        if len(present) != len(names):
+            absent = [name for name in names if name not in self.header]
+            raise FlightLogError(f"{self.path}: {label} columns are incomplete: missing {', '.join(absent)}")
+        return self.columns(names)
 
 
 def _read_sidecar(path: Path) -> dict[str, Any]:
