@@ -317,15 +317,7 @@ class SearchGrid:
         moves_of = self._moves_of
         c3, c2 = (_SQRT3 - _SQRT2) * res, (_SQRT2 - 1.0) * res
         h0 = octile_distance(start, goal) * res
-        size = len(cost)
-        best = [math.inf] * size
-        parent = [-1] * size
-        closed = bytearray(size)
-        for cell in blocked:
-            if 0 <= cell < size:
-                closed[cell] = 1
-        closed[s] = 0  # the start is never blocked
-        best[s] = 0.0
+        best, parent, closed = self._reference_tables(s, blocked)
         heap = [(w * h0, h0, s)]
         push, pop = heapq.heappush, heapq.heappop
         expansions = 0
@@ -362,6 +354,21 @@ class SearchGrid:
                     h = c3 * c + c2 * b + res * a
                     push(heap, (tentative + w * h, h, nxt))
         return None, math.inf, expansions
+
+    def _reference_tables(
+        self, start: int, blocked: set[int] | frozenset[int]
+    ) -> tuple[list[float], list[int], bytearray]:
+        """Cost so far, parent and closed flag of every flat padded cell at the start of `reference_search`."""
+        size = len(self._python_tables[1])
+        best = [math.inf] * size
+        parent = [-1] * size
+        closed = bytearray(size)
+        for cell in blocked:
+            if 0 <= cell < size:
+                closed[cell] = 1
+        closed[start] = 0  # the start is never blocked
+        best[start] = 0.0
+        return best, parent, closed
 
     def _unwind(self, parent: list[int], goal: int) -> list[tuple[int, int, int]]:
         path = []

@@ -239,10 +239,7 @@ def check_swarm_collisions(
     obstacle_inflation_m: float = 0.0,
     time_s: float = 0.0,
 ) -> SwarmCollisionReport:
-    """Check all N agents at once against the world's obstacles and each other.
-
-    The station calls it at every control tick for the whole swarm (its inactive agents, those
-    on the ground, never collide); the benchmarks and tests with every agent active.
+    """Check all N agents at once against the world's obstacles and each other (the station: every control tick).
 
     Args:
         world: the virtual world (exact analytic distances).

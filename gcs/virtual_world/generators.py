@@ -67,6 +67,24 @@ def generate_forest(
         ValueError: bad parameters, or fewer than `count` pillars fit in `max_attempts` tries.
     """
     low_xy, high_xy = np.asarray(area_min_xy_m, dtype=float), np.asarray(area_max_xy_m, dtype=float)
+    _check_forest(low_xy, high_xy, count, radius_range_m, height_range_m, min_gap_m)
+    circles = np.zeros((0, 3)) if keep_out_circles is None else np.asarray(keep_out_circles, dtype=float).reshape(-1, 3)
+    rects = np.zeros((0, 4)) if keep_out_rectangles is None else np.asarray(keep_out_rectangles, dtype=float)
+    rects = rects.reshape(-1, 4)
+    centers, radii, heights = _throw_darts(
+        rng, low_xy, high_xy, count, radius_range_m, height_range_m, min_gap_m, circles, rects, max_attempts
+    )
+    return Cylinders(centers, radii, np.full(count, z_min_m), z_min_m + heights)
+
+
+def _check_forest(
+    low_xy: np.ndarray,
+    high_xy: np.ndarray,
+    count: int,
+    radius_range_m: tuple[float, float],
+    height_range_m: tuple[float, float],
+    min_gap_m: float,
+) -> None:
     r_low, r_high = radius_range_m
     h_low, h_high = height_range_m
     if count < 0:
@@ -77,10 +95,21 @@ def generate_forest(
         raise ValueError(f"min_gap_m must be >= 0, got {min_gap_m}")
     if np.any(high_xy - low_xy <= 2.0 * r_high):
         raise ValueError(f"area {low_xy.tolist()}..{high_xy.tolist()} is too small for pillars of radius {r_high} m")
-    circles = np.zeros((0, 3)) if keep_out_circles is None else np.asarray(keep_out_circles, dtype=float).reshape(-1, 3)
-    rects = np.zeros((0, 4)) if keep_out_rectangles is None else np.asarray(keep_out_rectangles, dtype=float)
-    rects = rects.reshape(-1, 4)
 
+
+def _throw_darts(
+    rng: np.random.Generator,
+    low_xy: np.ndarray,
+    high_xy: np.ndarray,
+    count: int,
+    radius_range_m: tuple[float, float],
+    height_range_m: tuple[float, float],
+    min_gap_m: float,
+    circles: np.ndarray,
+    rects: np.ndarray,
+    max_attempts: int,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Centres (count, 2), radii and heights (count,) of pillars placed one by one from batches of candidates."""
     centers = np.zeros((count, 2))
     radii = np.zeros(count)
     heights = np.zeros(count)
@@ -89,8 +118,8 @@ def generate_forest(
     while placed < count and attempts < max_attempts:
         batch = min(_CANDIDATE_BATCH, max_attempts - attempts)
         attempts += batch
-        cand_r = rng.uniform(r_low, r_high, batch)
-        cand_h = rng.uniform(h_low, h_high, batch)
+        cand_r = rng.uniform(*radius_range_m, batch)
+        cand_h = rng.uniform(*height_range_m, batch)
         cand_c = rng.uniform(low_xy + cand_r[:, None], high_xy - cand_r[:, None])
         keep = np.flatnonzero(_outside_keep_outs(cand_c, cand_r, circles, rects))
         # Sequential over the survivors of one batch: each must respect the ones placed before it.
@@ -106,4 +135,4 @@ def generate_forest(
             f"placed only {placed} of {count} pillars in {max_attempts} attempts; "
             "lower count or density, min_gap_m or the radius, or enlarge the area"
         )
-    return Cylinders(centers, radii, np.full(count, z_min_m), z_min_m + heights)
+    return centers, radii, heights
