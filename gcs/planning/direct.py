@@ -1,9 +1,9 @@
-"""`direct`: a straight-line TEST FALLBACK planner, used only when `gcs.planning.registry` is absent.
+"""`direct`: the straight-line test planner.
 
 It ignores obstacles and other agents: each agent with a new goal flies a straight
 minimum-jerk segment (5th-order smoothstep) from where it is to its goal at a cruise speed.
-The real default is the `pipeline` planner of `gcs.planning`; this exists so the station
-and its tests run while the planners are still being written.
+Tests use it where the path does not matter; it never avoids anything, so it is no planner
+for a world with obstacles (the planners of `gcs.planning.registry` are).
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ DEFAULT_CRUISE_SPEED_M_S = 1.0
 
 
 class DirectFallbackPlanner(Planner):
-    """Straight minimum-jerk segments to the goals; obstacle-blind (tests and fallback only).
+    """Straight minimum-jerk segments to the goals; obstacle-blind (a test planner).
 
     Args:
         count: number of agents.

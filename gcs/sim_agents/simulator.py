@@ -26,6 +26,7 @@ from gcs.sim_agents.dynamics import (
 from gcs.sim_agents.effects import EffectParams
 from gcs.sim_agents.inner_loop import InnerLoopParams, InnerLoopState, inner_loop_step
 from gcs.sim_agents.latency import DelayLine
+from gcs.sim_agents.motors import clip_rotor_speeds
 from gcs.types import GRAVITY_M_S2, AttitudeTarget, QuadState
 from gcs.vehicle import VehicleConfig, VehicleParams
 
@@ -127,8 +128,7 @@ class Simulator:
                 raise ValueError(f"state.{name} has non-finite values")
             arrays[name] = value
         arrays["quaternion"] /= np.linalg.norm(arrays["quaternion"], axis=1, keepdims=True)
-        low, high = self.params.min_rotor_speed[:, None], self.params.max_rotor_speed[:, None]
-        arrays["rotor_speeds"] = np.clip(arrays["rotor_speeds"], low, high)
+        arrays["rotor_speeds"] = clip_rotor_speeds(arrays["rotor_speeds"], self.params)
         self._state = QuadState(**arrays)
         self.time_s = 0.0
         self._loop = InnerLoopState.initial(self._state.body_rates)

@@ -263,7 +263,3 @@ class ProcessPlannerRunner:
 
 
 PlannerRunner = InlinePlannerRunner | ProcessPlannerRunner
-
-
-def describe(runner: Any) -> str:
-    return "process" if isinstance(runner, ProcessPlannerRunner) else "inline"
