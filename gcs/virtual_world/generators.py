@@ -6,6 +6,8 @@ and parameters give the same forest on every machine.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from gcs.virtual_world.primitives import Cylinders
@@ -67,49 +69,44 @@ def generate_forest(
         ValueError: bad parameters, or fewer than `count` pillars fit in `max_attempts` tries.
     """
     low_xy, high_xy = np.asarray(area_min_xy_m, dtype=float), np.asarray(area_max_xy_m, dtype=float)
-    _check_forest(low_xy, high_xy, count, radius_range_m, height_range_m, min_gap_m)
+    forest = _Forest(low_xy, high_xy, count, radius_range_m, height_range_m, min_gap_m)
+    forest.check()
     circles = np.zeros((0, 3)) if keep_out_circles is None else np.asarray(keep_out_circles, dtype=float).reshape(-1, 3)
     rects = np.zeros((0, 4)) if keep_out_rectangles is None else np.asarray(keep_out_rectangles, dtype=float)
     rects = rects.reshape(-1, 4)
-    centers, radii, heights = _throw_darts(
-        rng, low_xy, high_xy, count, radius_range_m, height_range_m, min_gap_m, circles, rects, max_attempts
-    )
+    centers, radii, heights = _throw_darts(rng, forest, circles, rects, max_attempts)
     return Cylinders(centers, radii, np.full(count, z_min_m), z_min_m + heights)
 
 
-def _check_forest(
-    low_xy: np.ndarray,
-    high_xy: np.ndarray,
-    count: int,
-    radius_range_m: tuple[float, float],
-    height_range_m: tuple[float, float],
-    min_gap_m: float,
-) -> None:
-    r_low, r_high = radius_range_m
-    h_low, h_high = height_range_m
-    if count < 0:
-        raise ValueError(f"count must be >= 0, got {count}")
-    if not 0.0 < r_low <= r_high or not 0.0 < h_low <= h_high:
-        raise ValueError("radius and height ranges must be positive (low, high) pairs with low <= high")
-    if min_gap_m < 0.0:
-        raise ValueError(f"min_gap_m must be >= 0, got {min_gap_m}")
-    if np.any(high_xy - low_xy <= 2.0 * r_high):
-        raise ValueError(f"area {low_xy.tolist()}..{high_xy.tolist()} is too small for pillars of radius {r_high} m")
+@dataclass(frozen=True)
+class _Forest:
+    """What `generate_forest` places: `count` pillars in the area [m], radius and height ranges [m], the gap [m]."""
+
+    low_xy: np.ndarray
+    high_xy: np.ndarray
+    count: int
+    radius_range_m: tuple[float, float]
+    height_range_m: tuple[float, float]
+    min_gap_m: float
+
+    def check(self) -> None:
+        (r_low, r_high), (h_low, h_high) = self.radius_range_m, self.height_range_m
+        if self.count < 0:
+            raise ValueError(f"count must be >= 0, got {self.count}")
+        if not 0.0 < r_low <= r_high or not 0.0 < h_low <= h_high:
+            raise ValueError("radius and height ranges must be positive (low, high) pairs with low <= high")
+        if self.min_gap_m < 0.0:
+            raise ValueError(f"min_gap_m must be >= 0, got {self.min_gap_m}")
+        if np.any(self.high_xy - self.low_xy <= 2.0 * r_high):
+            area = f"{self.low_xy.tolist()}..{self.high_xy.tolist()}"
+            raise ValueError(f"area {area} is too small for pillars of radius {r_high} m")
 
 
 def _throw_darts(
-    rng: np.random.Generator,
-    low_xy: np.ndarray,
-    high_xy: np.ndarray,
-    count: int,
-    radius_range_m: tuple[float, float],
-    height_range_m: tuple[float, float],
-    min_gap_m: float,
-    circles: np.ndarray,
-    rects: np.ndarray,
-    max_attempts: int,
+    rng: np.random.Generator, forest: _Forest, circles: np.ndarray, rects: np.ndarray, max_attempts: int
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Centres (count, 2), radii and heights (count,) of pillars placed one by one from batches of candidates."""
+    count, min_gap_m = forest.count, forest.min_gap_m
     centers = np.zeros((count, 2))
     radii = np.zeros(count)
     heights = np.zeros(count)
@@ -118,9 +115,9 @@ def _throw_darts(
     while placed < count and attempts < max_attempts:
         batch = min(_CANDIDATE_BATCH, max_attempts - attempts)
         attempts += batch
-        cand_r = rng.uniform(*radius_range_m, batch)
-        cand_h = rng.uniform(*height_range_m, batch)
-        cand_c = rng.uniform(low_xy + cand_r[:, None], high_xy - cand_r[:, None])
+        cand_r = rng.uniform(*forest.radius_range_m, batch)
+        cand_h = rng.uniform(*forest.height_range_m, batch)
+        cand_c = rng.uniform(forest.low_xy + cand_r[:, None], forest.high_xy - cand_r[:, None])
         keep = np.flatnonzero(_outside_keep_outs(cand_c, cand_r, circles, rects))
         # Sequential over the survivors of one batch: each must respect the ones placed before it.
         for i in keep:
