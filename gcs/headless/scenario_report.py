@@ -18,12 +18,7 @@ import numpy as np
 
 from gcs.headless.scenario import ScenarioRun
 from gcs.planning.base import PlanStatus
-
-
-def _rising_edges(flags: np.ndarray) -> np.ndarray:
-    """Number of False->True transitions along axis 0 (a True first sample counts), (T, ...) -> (...)."""
-    padded = np.concatenate([np.zeros_like(flags[:1]), flags], axis=0)
-    return np.sum(padded[1:] & ~padded[:-1], axis=0)
+from gcs.virtual_world.collision import track_collisions
 
 
 def _timing(values_s: np.ndarray) -> dict[str, float | int]:
@@ -41,14 +36,9 @@ def _timing(values_s: np.ndarray) -> dict[str, float | int]:
 def compute_metrics(run: ScenarioRun) -> dict[str, Any]:
     """The metrics dictionary (JSON-ready) of a run."""
     T, N, _ = run.position.shape
-    flat = run.position.reshape(-1, 3)
-    clearance = (run.world.distance(flat).reshape(T, N) - run.radius[None, :]) if run.world.obstacle_count else (
-        np.full((T, N), np.inf))  # fmt: skip
-    gap = np.linalg.norm(run.position[:, :, None, :] - run.position[:, None, :, :], axis=-1)
-    gap[:, np.arange(N), np.arange(N)] = np.inf
-    limit = run.radius[:, None] + run.radius[None, :]
-    pair_collisions = _rising_edges(gap < limit[None])  # (N, N)
-    obstacle_collisions = _rising_edges(clearance < 0.0)
+    collisions = track_collisions(run.world, run.position, run.radius)
+    clearance, gap = collisions.obstacle_clearance_m, collisions.centre_distance_m
+    pair_collisions, obstacle_collisions = collisions.agent_entries, collisions.obstacle_entries
     tolerance = run.spec.goal_tolerance_m
     agents = []
     final_status = run.status[-1]

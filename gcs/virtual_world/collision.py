@@ -288,3 +288,48 @@ def check_swarm_collisions(
         nearest_agent_index=np.asarray(nearest_agent, dtype=np.int64),
         colliding=colliding,
     )
+
+
+@dataclass(frozen=True, slots=True)
+class TrackCollisions:
+    """Clearances and collisions along a flown track of N agents at T instants.
+
+    Attributes:
+        obstacle_clearance_m: obstacle surface to each agent's sphere [m], negative inside, (T, N); +inf: no obstacles.
+        centre_distance_m: distance between agent centres [m], (T, N, N), +inf on the diagonal.
+        obstacle_entries: how often each agent entered an obstacle's inflated volume, (N,).
+        agent_entries: how often agents i and j came closer than r_i + r_j, (N, N), symmetric.
+    """
+
+    obstacle_clearance_m: np.ndarray
+    centre_distance_m: np.ndarray
+    obstacle_entries: np.ndarray
+    agent_entries: np.ndarray
+
+
+def _entries(flags: np.ndarray) -> np.ndarray:
+    """Number of False->True transitions along axis 0 (a True first sample counts), (T, ...) -> (...)."""
+    padded = np.concatenate([np.zeros_like(flags[:1]), flags], axis=0)
+    return np.sum(padded[1:] & ~padded[:-1], axis=0)
+
+
+def track_collisions(world: World, positions_m: np.ndarray, radii_m: np.ndarray) -> TrackCollisions:
+    """The collisions of agents flown at `positions_m` (T, N, 3) [m; ENU] with radii `radii_m` (N,) [m].
+
+    A collision is an entry: the first sample of each run of samples inside an obstacle's
+    inflated volume or another agent's sphere (r_i + r_j, centre to centre).
+    """
+    T, N, _ = positions_m.shape
+    if world.obstacle_count:
+        clearance = world.distance(positions_m.reshape(-1, 3)).reshape(T, N) - radii_m[None, :]
+    else:
+        clearance = np.full((T, N), np.inf)
+    distance = np.linalg.norm(positions_m[:, :, None, :] - positions_m[:, None, :, :], axis=-1)
+    distance[:, np.arange(N), np.arange(N)] = np.inf
+    limit = radii_m[:, None] + radii_m[None, :]
+    return TrackCollisions(
+        obstacle_clearance_m=clearance,
+        centre_distance_m=distance,
+        obstacle_entries=_entries(clearance < 0.0),
+        agent_entries=_entries(distance < limit[None]),
+    )

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from gcs.virtual_world.collision import DENSE_PAIR_LIMIT, check_swarm_collisions
+from gcs.virtual_world.collision import DENSE_PAIR_LIMIT, check_swarm_collisions, track_collisions
 from gcs.virtual_world.geofence import AxisAlignedBox
 from gcs.virtual_world.primitives import Boxes, Cylinders, Spheres
 from gcs.virtual_world.world import World
@@ -130,3 +130,20 @@ def test_bad_input_is_rejected():
         check_swarm_collisions(world, np.zeros((3, 2)), 0.1)
     with pytest.raises(ValueError, match="radii_m"):
         check_swarm_collisions(world, np.zeros((3, 3)), -0.1)
+
+
+def test_a_track_counts_each_entry_once():
+    world = World(
+        bounds=AxisAlignedBox(np.zeros(3), np.array([10.0, 10.0, 4.0])),
+        cylinders=Cylinders(np.array([[5.0, 5.0]]), np.array([0.4]), np.zeros(1), np.array([4.0])),
+    )
+    # Agent 0 passes through the pillar once; agents 1 and 2 touch twice (0.5 m apart, radii 0.3).
+    x = np.linspace(3.0, 7.0, 9)
+    track = np.zeros((9, 3, 3))
+    track[:, 0] = np.stack([x, np.full(9, 5.0), np.full(9, 2.0)], axis=1)
+    track[:, 1] = [1.0, 1.0, 1.0]
+    track[:, 2] = [[1.0 + (0.5 if k in (2, 3, 6) else 2.0), 1.0, 1.0] for k in range(9)]
+    collisions = track_collisions(world, track, np.array([0.1, 0.3, 0.3]))
+    np.testing.assert_array_equal(collisions.obstacle_entries, [1, 0, 0])
+    np.testing.assert_array_equal(collisions.agent_entries, [[0, 0, 0], [0, 0, 2], [0, 2, 0]])
+    assert collisions.obstacle_clearance_m.shape == (9, 3) and np.isinf(collisions.centre_distance_m[:, 1, 1]).all()
