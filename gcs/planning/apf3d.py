@@ -205,8 +205,7 @@ class Apf3dPlanner(Planner):
 
     def update(self, inputs: PlanningInput) -> PlanUpdate:
         """Plan agents whose goal changed; report progress of the others."""
-        if inputs.count != self.count:
-            raise ValueError(f"planner built for {self.count} agents, got inputs for {inputs.count}")
+        inputs.check_count(self.count)
         c = self.config
         t = float(inputs.time_s)
         self._time_s = t
@@ -214,8 +213,7 @@ class Apf3dPlanner(Planner):
             self._bank = PathBank(np.asarray(inputs.position, dtype=float))
             self._bank.yaw = np.asarray(inputs.yaw, dtype=float).copy()
         replanned = np.zeros(self.count, dtype=bool)
-        static = inputs.static if inputs.static.size else np.zeros(self.count, dtype=bool)
-        controlled = np.asarray(inputs.active, dtype=bool) & ~static
+        controlled = inputs.controlled
         reference = self._bank.sample(t)
         for i in range(self.count):
             goal = np.asarray(inputs.goal[i], dtype=float)

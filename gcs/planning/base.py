@@ -68,6 +68,17 @@ class PlanningInput:
     def count(self) -> int:
         return int(self.position.shape[0])
 
+    @property
+    def controlled(self) -> np.ndarray:
+        """(N,) bool: the agents the planner moves, the active ones that are not static."""
+        static = self.static if self.static.size else np.zeros(self.count, dtype=bool)
+        return np.asarray(self.active, dtype=bool) & ~static
+
+    def check_count(self, count: int) -> None:
+        """ValueError unless these are the inputs of the `count` agents a planner was built for."""
+        if self.count != count:
+            raise ValueError(f"planner built for {count} agents, got inputs for {self.count}")
+
 
 @dataclass(frozen=True, slots=True)
 class PlanUpdate:

@@ -251,14 +251,12 @@ class OlfatiSaberPlanner(Planner):
 
     def update(self, inputs: PlanningInput) -> PlanUpdate:
         """One flocking step for all agents at once (vectorized)."""
-        if inputs.count != self.count:
-            raise ValueError(f"planner built for {self.count} agents, got inputs for {inputs.count}")
+        inputs.check_count(self.count)
         c = self.config
         t = float(inputs.time_s)
         dt = _DEFAULT_DT_S if self._time_s is None else max(t - self._time_s, 0.0)
         self._time_s = t
-        static = inputs.static if inputs.static.size else np.zeros(self.count, dtype=bool)
-        controlled = np.asarray(inputs.active, dtype=bool) & ~static
+        controlled = inputs.controlled
         replanned = np.ones(self.count, dtype=bool)
         goal = np.asarray(inputs.goal, dtype=float).copy()
         changed = np.any(np.abs(np.nan_to_num(goal - self._goal, nan=1.0)) > 0.0, axis=1)

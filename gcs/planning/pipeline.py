@@ -401,8 +401,7 @@ class PipelinePlanner(Planner):
     def update(self, inputs: PlanningInput) -> PlanUpdate:
         """Validate new goals, detect invalidated trajectories and replan those agents (see module doc)."""
         update_began = time.perf_counter()
-        if inputs.count != self.count:
-            raise ValueError(f"planner built for {self.count} agents, got inputs for {inputs.count}")
+        inputs.check_count(self.count)
         t = float(inputs.time_s)
         self._time_s = t
         if self._bank is None:
@@ -412,8 +411,7 @@ class PipelinePlanner(Planner):
         sensing = self._sensing
         newly_blocked = np.zeros(0, dtype=np.int64) if sensing is None else sensing.sense(self.world, inputs)
         self._horizon_cache = None  # filled by the conflict check below, after the goal and status changes
-        static = inputs.static if inputs.static.size else np.zeros(self.count, dtype=bool)
-        controlled = np.asarray(inputs.active, dtype=bool) & ~static
+        controlled = inputs.controlled
         reference = self._bank.sample(t)
         end_time = self._bank.end_time_s()
         stray = np.linalg.norm(inputs.position - reference.position, axis=1) > self.config.stray_threshold_m

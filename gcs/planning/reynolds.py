@@ -107,8 +107,7 @@ class ReynoldsPlanner(Planner):
 
     def update(self, inputs: PlanningInput) -> PlanUpdate:
         """One step of the leader-follower law for all agents."""
-        if inputs.count != self.count:
-            raise ValueError(f"planner built for {self.count} agents, got inputs for {inputs.count}")
+        inputs.check_count(self.count)
         c = self.config
         t = float(inputs.time_s)
         self._time_s = t
@@ -116,8 +115,7 @@ class ReynoldsPlanner(Planner):
         while len(self._history) > 2 and self._history[1][0] <= t - c.history_s:
             self._history.popleft()
         delayed = self._delayed(t)
-        static = inputs.static if inputs.static.size else np.zeros(self.count, dtype=bool)
-        controlled = np.asarray(inputs.active, dtype=bool) & ~static
+        controlled = inputs.controlled
         goal = np.asarray(inputs.goal[c.leader], dtype=float)
         if not np.array_equal(goal, self._goal, equal_nan=True):
             self._goal = goal.copy()

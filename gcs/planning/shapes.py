@@ -138,8 +138,7 @@ class ShapesPlanner(Planner):
 
     def update(self, inputs: PlanningInput) -> PlanUpdate:
         """First call: draw the assignment and fly; later calls report progress (TRACKING -> REACHED)."""
-        if inputs.count != self.count:
-            raise ValueError(f"planner built for {self.count} agents, got inputs for {inputs.count}")
+        inputs.check_count(self.count)
         t = float(inputs.time_s)
         self._time_s = t
         replanned = np.zeros(self.count, dtype=bool)
