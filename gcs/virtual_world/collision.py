@@ -245,8 +245,8 @@ def check_swarm_collisions(
         world: the virtual world (exact analytic distances).
         positions_m: agent positions [m; ENU], shape (N, 3).
         radii_m: each agent's collision radius [m] (VehicleConfig.collision_radius_m), shape (N,) or scalar.
-        active: (N,) bool, the agents that count; the others never collide and are no one's
-            neighbour (their obstacle clearance is still reported). None: all.
+        active: (N,) bool, the agents that count; the others (and agents at a non-finite position)
+            never collide and are no one's neighbour (their obstacle clearance is still reported). None: all.
         agent_ids: ids reported in events, shape (N,) int; default 0..N-1.
         safety_distance_m: centre-to-centre distance two agents must keep [m]; None: the sum
             of their radii.
@@ -266,6 +266,9 @@ def check_swarm_collisions(
     if not 0.0 <= radii.min() <= radii.max() < math.inf:  # NaN fails every comparison
         raise ValueError("radii_m must be finite and >= 0")
     counts = None if active is None else np.asarray(active, dtype=bool).reshape(n)
+    known = np.isfinite(positions).all(axis=1)
+    if not known.all():  # a position not known (yet) collides with nothing
+        counts = known if counts is None else counts & known
 
     obstacle_clearance = world.distance(positions) - radii
     if obstacle_inflation_m:

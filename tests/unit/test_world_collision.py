@@ -147,3 +147,14 @@ def test_a_track_counts_each_entry_once():
     np.testing.assert_array_equal(collisions.obstacle_entries, [1, 0, 0])
     np.testing.assert_array_equal(collisions.agent_entries, [[0, 0, 0], [0, 0, 2], [0, 2, 0]])
     assert collisions.obstacle_clearance_m.shape == (9, 3) and np.isinf(collisions.centre_distance_m[:, 1, 1]).all()
+
+
+def test_an_unknown_position_collides_with_nothing_at_any_swarm_size():
+    world = World(bounds=AxisAlignedBox(np.zeros(3), np.array([20.0, 20.0, 4.0])))
+    for count in (5, DENSE_PAIR_LIMIT + 10):
+        positions = np.stack([np.arange(count) * 1.0, np.zeros(count), np.ones(count)], axis=1)
+        positions[1] = [0.1, 0.0, 1.0]  # touching agent 0
+        positions[2] = np.nan
+        report = check_swarm_collisions(world, positions, 0.1)
+        np.testing.assert_array_equal(np.flatnonzero(report.colliding), [0, 1])
+        assert np.isinf(report.agent_clearance_m[2]) and report.nearest_agent_index[2] == -1
