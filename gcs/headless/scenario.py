@@ -2,8 +2,9 @@
 
 Three nested rates (DESIGN §6 data flow): the physics steps at `physics_hz` (500 Hz), the
 controller runs at `control_hz` (50 Hz) on `planner.sample(t)` with its command held in
-between, and the planner's `update` runs at `planning_hz` (10 Hz). No wall clock drives
-the loop (it runs as fast as it computes); the wall time of each planner update is
+between, and the planner's `update` runs at `planning_hz` (10 Hz), in the reference of every
+`control_hz / planning_hz`-th tick of the shared closed loop (`gcs.headless.loop.closed_loop`).
+No wall clock drives the loop (it runs as fast as it computes); the wall time of each planner update is
 measured for the metrics. Pure with respect to files: `run_scenario` returns a
 `ScenarioRun`; `gcs.headless.scenario_report` turns it into the metrics JSON and the PNG.
 """
