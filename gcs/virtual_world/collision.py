@@ -266,8 +266,8 @@ def check_swarm_collisions(
     if not 0.0 <= radii.min() <= radii.max() < math.inf:  # NaN fails every comparison
         raise ValueError("radii_m must be finite and >= 0")
     counts = None if active is None else np.asarray(active, dtype=bool).reshape(n)
-    known = np.isfinite(positions).all(axis=1)
-    if not known.all():  # a position not known (yet) collides with nothing
+    if not math.isfinite(positions.sum()):  # a position not known (yet) collides with nothing
+        known = np.isfinite(positions).all(axis=1)
         counts = known if counts is None else counts & known
 
     obstacle_clearance = world.distance(positions) - radii
