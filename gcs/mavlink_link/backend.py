@@ -26,13 +26,13 @@ from concurrent.futures import Future
 import numpy as np
 
 from gcs.agents.backend import AgentBackend, Autopilot, MotorMode, Telemetry
-from gcs.control.rpt import rotor_drag_acceleration
 from gcs.geometry import attitude_from_acceleration
 from gcs.mavlink_link.commands import CommandResult
 from gcs.mavlink_link.events import LinkEvent, LinkEventKind
 from gcs.mavlink_link.link import MavlinkLink
 from gcs.mavlink_link.protocol import AUTO_LAND, MAV, OFFBOARD
 from gcs.mavlink_link.setpoints import SetpointKind, ThrustScale
+from gcs.sim_agents.drag import rotor_drag_acceleration
 from gcs.types import AttitudeTarget, QuadState, TrajectorySample
 
 COMMAND_HISTORY = 200

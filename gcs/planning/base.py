@@ -15,6 +15,7 @@ at their current position.
 
 from __future__ import annotations
 
+import dataclasses
 import enum
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
@@ -67,6 +68,17 @@ class PlanningInput:
     def count(self) -> int:
         return int(self.position.shape[0])
 
+    @property
+    def controlled(self) -> np.ndarray:
+        """(N,) bool: the agents the planner moves, the active ones that are not static."""
+        static = self.static if self.static.size else np.zeros(self.count, dtype=bool)
+        return np.asarray(self.active, dtype=bool) & ~static
+
+    def check_count(self, count: int) -> None:
+        """ValueError unless these are the inputs of the `count` agents a planner was built for."""
+        if self.count != count:
+            raise ValueError(f"planner built for {count} agents, got inputs for {self.count}")
+
 
 @dataclass(frozen=True, slots=True)
 class PlanUpdate:
@@ -98,12 +110,8 @@ class Planner(ABC):
     def sample_times(self, times_s: np.ndarray) -> TrajectorySample:
         """References of all agents at several times (T,) [s]: arrays (T, N, 3) and (T, N). Default: `sample` each."""
         samples = [self.sample(float(t)) for t in np.asarray(times_s, dtype=float)]
-        return TrajectorySample(
-            position=np.stack([s.position for s in samples]),
-            velocity=np.stack([s.velocity for s in samples]),
-            acceleration=np.stack([s.acceleration for s in samples]),
-            yaw=np.stack([np.broadcast_to(s.yaw, s.position.shape[:-1]) for s in samples]),
-            yaw_rate=np.stack([np.broadcast_to(s.yaw_rate, s.position.shape[:-1]) for s in samples]),
+        return TrajectorySample.stack(
+            [dataclasses.replace(s, yaw=np.broadcast_to(s.yaw, s.position.shape[:-1])) for s in samples]
         )
 
     def previews(self, count: int, horizon_s: float = 5.0, points: int = 50) -> tuple[np.ndarray, ...]:

@@ -25,8 +25,8 @@ from pydantic import Field
 
 from gcs.planning.base import Planner, PlanningInput, PlanStatus, PlanUpdate
 from gcs.planning.config import NonNegativeFloat, PlannerConfig, PositiveFloat
-from gcs.planning.goals import check_goal
 from gcs.types import TrajectorySample
+from gcs.virtual_world.goals import goal_rejection
 from gcs.virtual_world.world import World
 
 _TINY_M = 1e-6
@@ -107,8 +107,7 @@ class ReynoldsPlanner(Planner):
 
     def update(self, inputs: PlanningInput) -> PlanUpdate:
         """One step of the leader-follower law for all agents."""
-        if inputs.count != self.count:
-            raise ValueError(f"planner built for {self.count} agents, got inputs for {inputs.count}")
+        inputs.check_count(self.count)
         c = self.config
         t = float(inputs.time_s)
         self._time_s = t
@@ -116,12 +115,12 @@ class ReynoldsPlanner(Planner):
         while len(self._history) > 2 and self._history[1][0] <= t - c.history_s:
             self._history.popleft()
         delayed = self._delayed(t)
-        static = inputs.static if inputs.static.size else np.zeros(self.count, dtype=bool)
-        controlled = np.asarray(inputs.active, dtype=bool) & ~static
+        controlled = inputs.controlled
         goal = np.asarray(inputs.goal[c.leader], dtype=float)
         if not np.array_equal(goal, self._goal, equal_nan=True):
             self._goal = goal.copy()
-            reason = check_goal(self.world, goal, float(inputs.radius[c.leader])) if np.all(np.isfinite(goal)) else None
+            finite = bool(np.all(np.isfinite(goal)))
+            reason = goal_rejection(self.world, goal, float(inputs.radius[c.leader])) if finite else None
             self._messages = [reason or ""] * self.count
         command = follower_commands(inputs.position, delayed, c.leader, c.r_max_m, c.k_sep, c.k_coh, c.k_mig)
         leader_ok = bool(np.all(np.isfinite(goal))) and not self._messages[c.leader]
