@@ -274,11 +274,6 @@ class VehicleConfig(StrictModel):
     def max_thrust_n(self) -> float:
         return ROTOR_COUNT * self.rotor.motor_constant * self.rotor.max_rot_velocity_rad_s**2
 
-    @property
-    def hover_drag_coefficient_1_s(self) -> float:
-        """Mass-normalised linear rotor drag at hover, 4 k_drag w_hover / m [1/s] (RPT's d_x, d_y)."""
-        return ROTOR_COUNT * self.rotor.rotor_drag_coefficient * self.hover_rotor_speed_rad_s / self.mass_kg
-
     def with_effects(self, effects: EffectsConfig) -> VehicleConfig:
         return self.model_copy(update={"effects": effects})
 

@@ -29,6 +29,7 @@ from gcs.app.settings import ServerSettings
 from gcs.control.base import Controller
 from gcs.control.groups import ControllerGroups
 from gcs.control.registry import make_controller
+from gcs.control.rpt import hover_drag_coefficients
 from gcs.mavlink_link.setpoints import ThrustScale
 from gcs.observers.twins import TwinSet, build_twins
 from gcs.physical.agents import PhysicalAgents, build_physical
@@ -206,7 +207,7 @@ def build_physical_agents(
     configs = agents.configs[:n]
     attitude = settings.physical.setpoints == "attitude"
     scale = ThrustScale(max_thrust_n=float(VehicleParams.from_configs(configs).max_thrust[0])) if attitude else None
-    drag = np.array([config.hover_drag_coefficient_1_s for config in configs])
+    drag = hover_drag_coefficients(VehicleParams.from_configs(configs))
     return build_physical(settings.physical, n, positions_m[:n], scale, clock, drag)
 
 

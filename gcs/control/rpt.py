@@ -100,10 +100,7 @@ def rpt_gains(config: RptConfig) -> RptGains:
 
 
 def hover_drag_coefficients(params: VehicleParams) -> np.ndarray:
-    """Mass-normalised rotor drag at hover, d = 4 k_drag w_hover / m [1/s], shape (N,).
-
-    The array form of `VehicleConfig.hover_drag_coefficient_1_s`.
-    """
+    """Mass-normalised rotor drag at hover, d = 4 k_drag w_hover / m [1/s], shape (N,) (RPT's d_x, d_y)."""
     return rotor_drag_coefficient_1_s(params.rotor_drag_coefficient, params.hover_rotor_speed, params.mass)
 
 

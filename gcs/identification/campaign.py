@@ -11,6 +11,7 @@ flight logs into fit and held-out sets for the gap tool).
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
@@ -39,7 +40,7 @@ class Shifted(Reference):
 
     def _sample(self, t: np.ndarray) -> TrajectorySample:
         s = self.base.sample(t)
-        return TrajectorySample(s.position + self.offset, s.velocity, s.acceleration, s.yaw, s.yaw_rate, s.jerk)
+        return dataclasses.replace(s, position=s.position + self.offset)
 
 
 @dataclass(frozen=True)
@@ -143,12 +144,10 @@ class Campaign:
             phase = self._phase_at(float(times))
             local = np.asarray(min(max(float(times), phase.start_s), phase.end_s) - phase.start_s)
             samples = [r.sample(local) for r in phase.references]
-            return _stack(samples, axis=0)
+            return TrajectorySample.stack(samples, axis=0)
         flat = times.reshape(-1)
         out = [self.sample(float(x)) for x in flat]
-        stacked = _stack(out, axis=0)
-        return TrajectorySample(*(getattr(stacked, f).reshape(*times.shape, *getattr(stacked, f).shape[1:])
-                                  for f in ("position", "velocity", "acceleration", "yaw", "yaw_rate", "jerk")))
+        return TrajectorySample.stack(out, axis=0).map(lambda v: v.reshape(*times.shape, *v.shape[1:]))
 
     def __call__(self, t: float) -> TrajectorySample:
         """`sample(t)` for one time: the `gcs.headless.ReferenceFunction` form."""
@@ -176,9 +175,3 @@ class _Hold(Reference):
 
     def _sample(self, t: np.ndarray) -> TrajectorySample:
         return constant_sample(self.point, 0.0, t)
-
-
-def _stack(samples: list[TrajectorySample], axis: int) -> TrajectorySample:
-    return TrajectorySample(*(np.stack([np.asarray(getattr(s, f)) for s in samples], axis=axis)
-                              for f in ("position", "velocity", "acceleration", "yaw", "yaw_rate", "jerk")))
-

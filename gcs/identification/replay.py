@@ -74,11 +74,9 @@ def replay(logs: Sequence[FlightLog], models: Sequence[VehicleConfig], nominal: 
 
     # Start where the reference starts (a hover before the manoeuvre): the logged first position carries mocap noise.
     start = np.stack([references[k].columns[0, :3] for _, k in pairs]) + offsets
-    rest = QuadState.at_rest(start)
     configs = [models[m] for m, _ in pairs]
-    hover = np.array([[c.hover_rotor_speed_rad_s] * 4 for c in configs])
-    sim = Simulator(configs, initial_state=QuadState(rest.position, rest.velocity, rest.quaternion, rest.body_rates,
-                                                       hover))
+    hover = np.array([c.hover_rotor_speed_rad_s for c in configs])
+    sim = Simulator(configs, initial_state=QuadState.at_rest(start, rotor_speed_rad_s=hover))
     control = make_controller("rpt", VehicleParams.repeat(nominal, len(pairs)))
     record = fly(sim, control, reference, duration, control_rate_hz=REPLAY_CONTROL_RATE_HZ)
     out = np.full((len(models), len(logs), record.t.shape[0], 3), np.nan)

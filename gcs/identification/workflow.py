@@ -107,9 +107,7 @@ def fly_manoeuvres(
     duration = max(c.duration_s for c in campaigns)
     reference = _Stacked(tuple(campaigns), np.stack(offsets))
     start = reference(0.0).position
-    rest = QuadState.at_rest(start)
-    hover = np.array([[c.hover_rotor_speed_rad_s] * 4 for c in configs])
-    state = QuadState(rest.position, rest.velocity, rest.quaternion, rest.body_rates, hover)
+    state = QuadState.at_rest(start, rotor_speed_rad_s=np.array([c.hover_rotor_speed_rad_s for c in configs]))
     sim = Simulator(configs, initial_state=state, seed=int(rng.integers(1 << 31)))
     control = make_controller(controller, VehicleParams.repeat(controller_vehicle, len(configs)), controller_config)
     record = fly(sim, control, reference, duration, control_rate_hz=control_rate_hz)

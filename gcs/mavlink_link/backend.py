@@ -52,7 +52,7 @@ class MavlinkBackend(AgentBackend):
         initial_positions_m: (N, 3) [m; ENU] reported until a vehicle's first position arrives
             (default: the origin).
         drag_1_s: mass-normalised rotor drag (d_x, d_y) [1/s] per agent (N, 2) (the nominal vehicle's
-            `hover_drag_coefficient_1_s`) compensated in the acceleration feed-forward of position
+            `gcs.control.rpt.hover_drag_coefficients`) compensated in the acceleration feed-forward of position
             targets; None sends the reference acceleration alone.
     """
 

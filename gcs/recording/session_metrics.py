@@ -11,6 +11,7 @@ from typing import Any
 
 import numpy as np
 
+from gcs.virtual_world.collision import track_collisions
 from gcs.virtual_world.world import World
 
 METRIC_NAMES = (
@@ -31,25 +32,13 @@ class FlownTrack:
     radius_m: np.ndarray
 
 
-def _rising_edges(flags: np.ndarray) -> np.ndarray:
-    """How often each flag (T, ...) goes from False to True (a flag already set at t0 counts once)."""
-    padded = np.concatenate([np.zeros_like(flags[:1]), flags], axis=0)
-    return np.sum(padded[1:] & ~padded[:-1], axis=0)
-
-
 def track_metrics(track: FlownTrack, world: World, tolerance_m: float) -> list[dict[str, Any]]:
     """One dict per agent: reached goal, time to goal [s] after it was given, path length [m], min clearance to
     obstacles [m] (surface to safety sphere), min distance to another agent [m] (centres), collisions (entries)."""
-    t, position, radius = track.t, track.position, track.radius_m
-    T, N, _ = position.shape
-    if world.obstacle_count:
-        clearance = world.distance(position.reshape(-1, 3)).reshape(T, N) - radius[None, :]
-    else:
-        clearance = np.full((T, N), np.inf)
-    gap = np.linalg.norm(position[:, :, None, :] - position[:, None, :, :], axis=-1)
-    gap[:, np.arange(N), np.arange(N)] = np.inf
-    pair = _rising_edges(gap < (radius[:, None] + radius[None, :])[None])
-    obstacle = _rising_edges(clearance < 0.0)
+    t, position = track.t, track.position
+    N = position.shape[1]
+    collisions = track_collisions(world, position, track.radius_m)
+    clearance, gap = collisions.obstacle_clearance_m, collisions.centre_distance_m
     metrics = []
     for i in range(N):
         goal, given = track.goal_m[i], track.goal_given_s[i]
@@ -65,7 +54,7 @@ def track_metrics(track: FlownTrack, world: World, tolerance_m: float) -> list[d
             "path_length_m": float(np.sum(np.linalg.norm(np.diff(position[:, i], axis=0), axis=1))),
             "min_obstacle_clearance_m": float(np.min(clearance[:, i])),
             "min_inter_agent_distance_m": float(np.min(gap[:, i])) if N > 1 else None,
-            "collisions": int(obstacle[i] + np.sum(pair[i])),
+            "collisions": int(collisions.obstacle_entries[i] + np.sum(collisions.agent_entries[i])),
         })
     return metrics
 

@@ -71,11 +71,12 @@ def test_drag_acceleration_opposes_in_plane_velocity_only():
     )
 
 
-def test_hover_drag_coefficient_matches_the_vehicle_config():
+def test_hover_drag_coefficient_of_the_vehicle_config():
     vehicle = load_vehicle("nuswarm")
     params = VehicleParams.repeat(vehicle, 2)
-    np.testing.assert_allclose(hover_drag_coefficients(params), vehicle.hover_drag_coefficient_1_s)
-    assert vehicle.hover_drag_coefficient_1_s == pytest.approx(0.63, abs=0.01)
+    expected = 4 * vehicle.rotor.rotor_drag_coefficient * vehicle.hover_rotor_speed_rad_s / vehicle.mass_kg
+    np.testing.assert_allclose(hover_drag_coefficients(params), expected)
+    assert expected == pytest.approx(0.63, abs=0.01)
 
 
 def test_setpoint_is_feedforward_plus_drag_compensation_at_zero_error(nuswarm):
