@@ -291,52 +291,46 @@ def _foxglove_poses(t_s: float, position: np.ndarray, quaternion: np.ndarray) ->
     }
 
 
-def scene_entities(world: Any) -> list[dict[str, Any]]:
-    """Obstacles of a `gcs.virtual_world.World` as Foxglove SceneEntity dicts (cylinders, cubes, spheres)."""
-    colour = {"r": 0.55, "g": 0.45, "b": 0.35, "a": 0.9}
-    identity = {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}
-    cylinders, cubes, spheres = [], [], []
-    c = world.cylinders
+_OBSTACLE_COLOUR = {"r": 0.55, "g": 0.45, "b": 0.35, "a": 0.9}
+_IDENTITY = {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}
+
+
+def _xyz(values: Any) -> dict[str, float]:
+    return dict(zip("xyz", map(float, values), strict=True))
+
+
+def _primitive(position_m: Any, orientation: dict[str, float], size_m: Any, **extra: Any) -> dict[str, Any]:
+    """One Foxglove primitive (pose, size, colour) of an obstacle."""
+    pose = {"position": _xyz(position_m), "orientation": orientation}
+    return {"pose": pose, "size": _xyz(size_m), **extra, "color": _OBSTACLE_COLOUR}
+
+
+def _cylinders(c: Any) -> list[dict[str, Any]]:
+    rows = []
     for i in range(len(c.radius_m)):
         height = float(c.z_max_m[i] - c.z_min_m[i])
-        cylinders.append(
-            {
-                "pose": {
-                    "position": {
-                        "x": float(c.center_xy_m[i, 0]),
-                        "y": float(c.center_xy_m[i, 1]),
-                        "z": float(c.z_min_m[i]) + height / 2,
-                    },
-                    "orientation": identity,
-                },
-                "size": {"x": 2 * float(c.radius_m[i]), "y": 2 * float(c.radius_m[i]), "z": height},
-                "bottom_scale": 1.0,
-                "top_scale": 1.0,
-                "color": colour,
-            }
-        )
-    b = world.boxes
+        centre = (c.center_xy_m[i, 0], c.center_xy_m[i, 1], float(c.z_min_m[i]) + height / 2)
+        diameter = 2 * float(c.radius_m[i])
+        rows.append(_primitive(centre, _IDENTITY, (diameter, diameter, height), bottom_scale=1.0, top_scale=1.0))
+    return rows
+
+
+def _cubes(b: Any) -> list[dict[str, Any]]:
+    rows = []
     for i in range(len(b.yaw_rad)):
         yaw = float(b.yaw_rad[i])
-        cubes.append(
-            {
-                "pose": {
-                    "position": dict(zip("xyz", map(float, b.center_m[i]), strict=True)),
-                    "orientation": {"x": 0.0, "y": 0.0, "z": float(np.sin(yaw / 2)), "w": float(np.cos(yaw / 2))},
-                },
-                "size": dict(zip("xyz", map(float, 2 * b.half_size_m[i]), strict=True)),
-                "color": colour,
-            }
-        )
-    s = world.spheres
-    for i in range(len(s.radius_m)):
-        spheres.append(
-            {
-                "pose": {"position": dict(zip("xyz", map(float, s.center_m[i]), strict=True)), "orientation": identity},
-                "size": {"x": 2 * float(s.radius_m[i]), "y": 2 * float(s.radius_m[i]), "z": 2 * float(s.radius_m[i])},
-                "color": colour,
-            }
-        )
+        turn = {"x": 0.0, "y": 0.0, "z": float(np.sin(yaw / 2)), "w": float(np.cos(yaw / 2))}
+        rows.append(_primitive(b.center_m[i], turn, 2 * b.half_size_m[i]))
+    return rows
+
+
+def _spheres(s: Any) -> list[dict[str, Any]]:
+    return [_primitive(s.center_m[i], _IDENTITY, [2 * float(s.radius_m[i])] * 3) for i in range(len(s.radius_m))]
+
+
+def scene_entities(world: Any) -> list[dict[str, Any]]:
+    """Obstacles of a `gcs.virtual_world.World` as Foxglove SceneEntity dicts (cylinders, cubes, spheres)."""
+    cubes, spheres, cylinders = _cubes(world.boxes), _spheres(world.spheres), _cylinders(world.cylinders)
     return [
         {
             "timestamp": {"sec": 0, "nsec": 0},
