@@ -136,7 +136,16 @@ def _check_header(path: Path, header: list[str]) -> None:
 
 def check_bench_data(data: BenchData) -> BenchData:
     """Reject data that cannot support the fits; returns `data` with |torque| when it passes."""
-    src = data.source
+    _check_finite(data)
+    _check_speed(data)
+    _check_thrust(data)
+    torque = np.abs(data.torque_n_m)
+    _check_torque(data, torque)
+    _check_current_and_time(data)
+    return BenchData(data.speed_rad_s, data.thrust_n, torque, data.current_a, data.time_s, data.command, data.source)
+
+
+def _check_finite(data: BenchData) -> None:
     columns = {SPEED: data.speed_rad_s, THRUST: data.thrust_n, TORQUE: data.torque_n_m, CURRENT: data.current_a,
                TIME: data.time_s, COMMAND: data.command}
     for name, values in columns.items():
@@ -145,9 +154,12 @@ def check_bench_data(data: BenchData) -> BenchData:
         bad = np.flatnonzero(~np.isfinite(values))
         if bad.size:
             raise BenchDataError(
-                f"{src}: column {name!r} has {bad.size} NaN/infinite value(s), first at row {bad[0] + 1}"
+                f"{data.source}: column {name!r} has {bad.size} NaN/infinite value(s), first at row {bad[0] + 1}"
             )
-    speed, thrust = data.speed_rad_s, data.thrust_n
+
+
+def _check_speed(data: BenchData) -> None:
+    src, speed = data.source, data.speed_rad_s
     spinning = speed > 0
     if int(np.count_nonzero(spinning)) < MIN_STATIC_POINTS:
         raise BenchDataError(
@@ -167,18 +179,26 @@ def check_bench_data(data: BenchData) -> BenchData:
             f"{src}: column {SPEED!r} spans {float(np.min(speed[spinning])):.0f}..{top:.0f} rad/s; sweep at least a "
             f"factor {MIN_SPEED_SPAN} in speed"
         )
+
+
+def _check_thrust(data: BenchData) -> None:
+    src, speed, thrust = data.source, data.speed_rad_s, data.thrust_n
     if float(np.max(thrust)) > MAX_PLAUSIBLE_ROTOR_THRUST_N:
         raise BenchDataError(
             f"{src}: column {THRUST!r} reaches {float(np.max(thrust)):.0f}, above {MAX_PLAUSIBLE_ROTOR_THRUST_N:.0f} N "
             "for one rotor; this looks like grams-force: convert with N = gf x 9.80665e-3"
         )
+    spinning = speed > 0
     correlation = spearman(speed[spinning], thrust[spinning])
     if not correlation >= MIN_RANK_CORRELATION:
         raise BenchDataError(
             f"{src}: column {THRUST!r} does not increase with {SPEED!r} (rank correlation {correlation:.2f} < "
             f"{MIN_RANK_CORRELATION}); check the columns, the load-cell sign and the tare"
         )
-    torque = np.abs(data.torque_n_m)
+
+
+def _check_torque(data: BenchData, torque: np.ndarray) -> None:
+    src, thrust = data.source, data.thrust_n
     loaded = thrust > 0.2 * float(np.max(thrust))
     ratio = float(np.median(torque[loaded] / thrust[loaded]))
     low, high = MOMENT_CONSTANT_RANGE_M
@@ -192,12 +212,15 @@ def check_bench_data(data: BenchData) -> BenchData:
             f"{src}: columns {TORQUE!r}/{THRUST!r}: torque / thrust is {ratio:.3g} m, below {low} m; thrust looks like "
             "grams-force (N = gf x 9.80665e-3) or torque is not in N m"
         )
+
+
+def _check_current_and_time(data: BenchData) -> None:
+    src = data.source
     if data.current_a is not None and float(np.min(data.current_a)) < 0:
         raise BenchDataError(f"{src}: column {CURRENT!r} has negative values; give the motor current [A]")
     if data.time_s is not None and np.any(np.diff(data.time_s) <= 0):
         first = int(np.flatnonzero(np.diff(data.time_s) <= 0)[0])
         raise BenchDataError(f"{src}: column {TIME!r} is not strictly increasing (row {first + 2})")
-    return BenchData(speed, thrust, torque, data.current_a, data.time_s, data.command, src)
 
 
 def spearman(x: np.ndarray, y: np.ndarray) -> float:
