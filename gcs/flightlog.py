@@ -3,8 +3,8 @@
 One CSV per flight and agent, header row, time strictly increasing:
 `t` [s]; `px, py, pz` [m; ENU]; `qw, qx, qy, qz` body(FLU)->world; `thrust` [N] commanded
 collective thrust; optional `vx, vy, vz` [m/s], `wx, wy, wz` [rad/s; body],
-`sp_px .. sp_az, sp_yaw` references. A sidecar `<name>.json` holds at least `{"mass": kg}`
-and may hold `vehicle`, `rotor_radius` [m], `agent_id`.
+`sp_px .. sp_az, sp_yaw` references (any subset: absent reference columns are NaN). A sidecar
+`<name>.json` holds at least `{"mass": kg}` and may hold `vehicle`, `rotor_radius` [m], `agent_id`.
 
 Reading validates everything and raises `FlightLogError` naming the file and the column;
 nothing is silently dropped or repaired.
@@ -55,7 +55,8 @@ class FlightLog:
         thrust: commanded collective thrust [N], (T,).
         velocity: [m/s; ENU], (T, 3) or None.
         body_rates: [rad/s; FLU], (T, 3) or None.
-        reference: columns sp_px..sp_yaw, (T, 10) or None.
+        reference: columns sp_px..sp_yaw, (T, 10) or None; a column the log does not have is NaN
+            (references are optional and only some consumers need all of them).
         meta: the sidecar JSON (at least "mass" [kg]).
     """
 
@@ -96,8 +97,9 @@ def write_flight_log(path: str | Path, log: FlightLog) -> Path:
     for group, names in OPTIONAL_GROUPS.items():
         values = getattr(log, group)
         if values is not None:
-            columns.extend(names)
-            blocks.append(values)
+            present = [i for i in range(len(names)) if not np.all(np.isnan(values[:, i]))]
+            columns.extend(names[i] for i in present)
+            blocks.append(values[:, present])
     table = np.concatenate(blocks, axis=1)
     with path.open("w", newline="") as handle:
         writer = csv.writer(handle)
@@ -152,10 +154,12 @@ def read_flight_log(path: str | Path) -> FlightLog:
             )
         return values
 
-    def group(names: tuple[str, ...], label: str) -> np.ndarray | None:
+    def group(names: tuple[str, ...], label: str, partial: bool = False) -> np.ndarray | None:
         present = [name for name in names if name in index]
         if not present:
             return None
+        if partial:
+            return np.stack([column(name) if name in index else np.full(t.shape, np.nan) for name in names], axis=1)
         if len(present) != len(names):
             absent = [name for name in names if name not in index]
             raise FlightLogError(f"{path}: {label} columns are incomplete: missing {', '.join(absent)}")
@@ -179,7 +183,7 @@ def read_flight_log(path: str | Path) -> FlightLog:
         thrust=thrust,
         velocity=group(VELOCITY_COLUMNS, "velocity"),
         body_rates=group(BODY_RATE_COLUMNS, "body-rate"),
-        reference=group(REFERENCE_COLUMNS, "reference"),
+        reference=group(REFERENCE_COLUMNS, "reference", partial=True),
         meta=meta,
         source=str(path),
     )

@@ -5,11 +5,21 @@ The time base is `vehicle_local_position`; the other topics are brought onto it:
 attitude by normalised linear interpolation of the quaternion, body rates linearly, and the
 commands (thrust, setpoints) by sample-and-hold, since that is what the vehicle flew with.
 
-PX4 logs a normalised collective thrust (0..1). Newtons come from the hover thrust:
-thrust_N = thrust_normalised / hover_thrust * m g, with the hover thrust from
-`hover_thrust_estimate` when logged (newer PX4) or the MPC_THR_HOVER parameter. That map
-assumes thrust linear in the normalised command (THR_MDL_FAC = 0); the sidecar records
-which source was used so the gap tool's `thrust_scale` can be read against it.
+PX4 logs a normalised collective thrust (0..1). Newtons come from ONE constant hover thrust per
+flight: thrust_N = thrust_normalised / hover_thrust * m g. PX4 linearises the motor curve
+(THR_MDL_FAC) in its allocator, so its collective setpoint is proportional to the thrust it
+means. The hover thrust is, in order:
+- `hover_thrust` given by the user (a bench test, another flight): independent of this flight,
+  so a thrust scale stays observable against it;
+- the **steady hover of this flight**: the median of thrust x cos(tilt) x g / (g + a_z) over the
+  samples where the vehicle hovers (mean speed below STEADY_SPEED_M_S, mean acceleration below
+  STEADY_ACCELERATION_M_S2, a thrust that carries the vehicle and does not ramp, not landed by
+  PX4's land detector) for at least MIN_HOVER_S. Thrust then equals the weight in hover by
+  construction, so a thrust-scale or mass error is absorbed: the sidecar says so
+  (`thrust_calibration.absorbs`) and the gap tool reports thrust_scale as unobservable, not absent;
+- the MPC_THR_HOVER parameter (a setting, independent of the data), when the flight never hovers.
+Never PX4's `hover_thrust_estimate`: it adapts during the flight to exactly the thrust-scale and
+battery-sag effects the gap tool looks for (its range is recorded for information only).
 """
 
 from __future__ import annotations
@@ -25,6 +35,16 @@ from gcs.mavlink_link.frames import frd_to_flu, ned_to_enu, quat_ned_frd_to_enu_
 from gcs.types import GRAVITY_M_S2
 
 _MICROSECONDS = 1e-6
+STEADY_SPEED_M_S = 0.5
+"""Steady hover: speed below this [m/s] ..."""
+STEADY_ACCELERATION_M_S2 = 0.5
+"""... and acceleration below this [m/s^2] ..."""
+MIN_HOVER_S = 2.0
+"""... for at least this long in total [s], else the calibration falls back to MPC_THR_HOVER."""
+STEADY_THRUST_CHANGE = 0.1
+"""... with a thrust that changes by less than this fraction across the window (not spooling up on the ground) ..."""
+STEADY_WINDOW_S = 2.0
+"""Speed and acceleration of steady hover are means over this window [s] (EKF outputs are noisy per sample)."""
 
 
 class UlogImportError(FlightLogError):
@@ -47,7 +67,7 @@ def import_ulog(
     Args:
         path: the .ulg file.
         mass_kg: vehicle mass [kg] (ULogs do not carry it).
-        hover_thrust: normalised hover thrust (0..1) overriding the log's estimate.
+        hover_thrust: normalised hover thrust (0..1) to calibrate with instead of this flight's steady hover.
         airborne_only: keep only the longest span PX4's land detector calls airborne (what the
             gap tool can analyse: on the ground the ground, not the thrust, holds the vehicle up).
     """
@@ -94,9 +114,10 @@ def import_ulog(
     quaternion = quat_ned_frd_to_enu_flu(_interpolate_quaternion(attitude, t_us))
     body_rates = _body_rates(topic, attitude, t_us, notes)
 
-    hover, hover_source = _hover_thrust(ulog, topic, t_us, hover_thrust)
-    notes.append(f"hover thrust {np.median(hover):.3f} from {hover_source}")
-    thrust = _hold(thrust_time, thrust_normalised, t_us) / hover * mass_kg * GRAVITY_M_S2
+    normalised = _hold(thrust_time, thrust_normalised, t_us)
+    calibration = _calibration(ulog, topic, t_us, normalised, quaternion, velocity, position, hover_thrust)
+    notes.append(f"thrust calibration: {calibration['description']}")
+    thrust = normalised / calibration["hover_thrust"] * mass_kg * GRAVITY_M_S2
 
     reference = _reference(topic, t_us, notes)
     meta: dict[str, Any] = {
@@ -106,7 +127,9 @@ def import_ulog(
         "px4_version": str(ulog.msg_info_dict.get("ver_sw_release", "unknown")),
         "hardware": str(ulog.msg_info_dict.get("ver_hw", "unknown")),
         "thrust_source": thrust_source,
-        "hover_thrust_source": hover_source,
+        "hover_thrust_source": calibration["method"],
+        "thrust_calibration": calibration,
+        "height_above_ground": False,  # z = 0 is the EKF origin, not the floor
         "t0_us": int(t_us[0]),
     }
     log = FlightLog(
@@ -185,21 +208,88 @@ def _thrust(path: Path, topic: Any) -> tuple[np.ndarray, np.ndarray, str]:
     )
 
 
-def _hover_thrust(ulog: Any, topic: Any, t_us: np.ndarray, override: float | None) -> tuple[np.ndarray, str]:
+def _calibration(
+    ulog: Any, topic: Any, t_us: np.ndarray, normalised: np.ndarray, quaternion_enu: np.ndarray,
+    velocity_enu: np.ndarray, position_enu: np.ndarray, override: float | None,
+) -> dict[str, Any]:
+    """The one constant hover thrust of the flight and where it comes from (module doc), as the sidecar records it."""
+    parameters = ulog.initial_parameters
+    info: dict[str, Any] = {"thr_mdl_fac": parameters.get("THR_MDL_FAC"),
+                            "mpc_thr_hover": parameters.get("MPC_THR_HOVER")}
+    estimate = topic("hover_thrust_estimate")
+    if estimate is not None and len(estimate["hover_thrust"]):
+        values = np.asarray(estimate["hover_thrust"], dtype=float)
+        values = values[np.isfinite(values) & (values > 0)]
+        if values.size:
+            info["px4_hover_thrust_estimate_range"] = [float(values.min()), float(values.max())]
     if override is not None:
         if not 0.0 < override < 1.0:
             raise UlogImportError(f"hover thrust must be between 0 and 1 (normalised), got {override!r}")
-        return np.full(t_us.shape, override), "--hover-thrust"
-    estimate = topic("hover_thrust_estimate")
-    if estimate is not None and len(estimate["hover_thrust"]) >= 1:
-        values = np.asarray(estimate["hover_thrust"], dtype=float)
-        good = np.isfinite(values) & (values > 0.0)
-        if np.any(good):
-            return _hold(estimate["timestamp"][good].astype(np.int64), values[good], t_us), "hover_thrust_estimate"
-    parameter = ulog.initial_parameters.get("MPC_THR_HOVER")
-    if parameter is not None and parameter > 0:
-        return np.full(t_us.shape, float(parameter)), "parameter MPC_THR_HOVER"
-    raise UlogImportError("no hover thrust in the log (hover_thrust_estimate, MPC_THR_HOVER): give --hover-thrust")
+        return {**info, "method": "given", "hover_thrust": float(override), "absorbs": [],
+                "description": f"hover thrust {override:.3f} given (--hover-thrust)"}
+    hover = _steady_hover(topic, t_us, normalised, quaternion_enu, velocity_enu, position_enu)
+    if hover is not None:
+        value, seconds = hover
+        return {**info, "method": "steady_hover", "hover_thrust": value, "hover_seconds": seconds,
+                "absorbs": ["thrust_scale"],
+                "description": f"hover thrust {value:.3f}, the median over {seconds:.1f} s of steady hover in this "
+                "flight (a thrust-scale or mass error is absorbed by it)"}
+    parameter = parameters.get("MPC_THR_HOVER")
+    if parameter is not None and 0 < parameter < 1:
+        return {**info, "method": "parameter MPC_THR_HOVER", "hover_thrust": float(parameter), "absorbs": [],
+                "description": f"hover thrust {parameter:.3f} from the MPC_THR_HOVER parameter (the flight has "
+                f"less than {MIN_HOVER_S:g} s of steady hover)"}
+    raise UlogImportError(
+        f"the flight has less than {MIN_HOVER_S:g} s of steady hover and no MPC_THR_HOVER parameter: "
+        "give --hover-thrust"
+    )
+
+
+def _steady_hover(
+    topic: Any, t_us: np.ndarray, normalised: np.ndarray, quaternion_enu: np.ndarray, velocity_enu: np.ndarray,
+    position_enu: np.ndarray,
+) -> tuple[float, float] | None:
+    """(median hover thrust, seconds) over the steady-hover samples (module doc), or None when too few.
+
+    EKF velocity and acceleration are noisy sample by sample (SIH: 0.3 m/s, 1 m/s^2 in hover), so
+    "steady" is judged on the mean velocity and the mean acceleration over `STEADY_WINDOW_S`
+    centred on each sample: the displacement and the velocity change across the window.
+    """
+    t = t_us * _MICROSECONDS
+    half = 0.5 * STEADY_WINDOW_S
+    before, after = np.clip(t - half, t[0], t[-1]), np.clip(t + half, t[0], t[-1])
+    span = np.maximum(after - before, 1e-9)
+
+    def across(values: np.ndarray) -> np.ndarray:
+        return np.stack([np.interp(after, t, values[:, i]) - np.interp(before, t, values[:, i]) for i in range(3)],
+                        axis=1) / span[:, None]
+
+    mean_velocity, mean_acceleration = across(position_enu), across(velocity_enu)
+    thrust_change = np.abs(np.interp(after, t, normalised) - np.interp(before, t, normalised))
+    x, y = quaternion_enu[:, 1], quaternion_enu[:, 2]
+    cos_tilt = 1.0 - 2.0 * (x**2 + y**2)  # R[2, 2] of the body->world rotation
+    steady = (
+        (span >= 0.99 * STEADY_WINDOW_S)
+        & (np.linalg.norm(mean_velocity, axis=1) < STEADY_SPEED_M_S)
+        & (np.linalg.norm(mean_acceleration, axis=1) < STEADY_ACCELERATION_M_S2)
+        & (cos_tilt > 0.5)
+        & (thrust_change < STEADY_THRUST_CHANGE * np.maximum(normalised, 1e-6))
+    )
+    detected = topic("vehicle_land_detected")
+    if detected is not None:
+        for flag in ("landed", "maybe_landed", "ground_contact"):
+            if flag in detected:
+                steady &= _hold(detected["timestamp"].astype(np.int64), np.asarray(detected[flag]) == 0, t_us)
+    # On the ground the thrust ramps between idle and hover while nothing moves: keep the thrust that carries.
+    if steady.any():
+        steady &= normalised > 0.5 * np.median(normalised[steady])
+    dt = float(np.median(np.diff(t))) if t.size > 1 else 0.0
+    seconds = float(steady.sum() * dt)
+    if seconds < MIN_HOVER_S:
+        return None
+    vertical = GRAVITY_M_S2 + mean_acceleration[steady, 2]
+    hover = normalised[steady] * cos_tilt[steady] * GRAVITY_M_S2 / vertical
+    return float(np.median(hover)), seconds
 
 
 def _hold(source_t: np.ndarray, values: np.ndarray, t: np.ndarray) -> np.ndarray:

@@ -1,39 +1,44 @@
 """Flight logs -> arrays the gap analysis works on (pure: takes FlightLog objects, no file I/O).
 
-`prepare_flight` checks a log for likely unit mistakes (raising `FlightLogError` naming the
-file and column), puts it on a uniform time grid, estimates velocity and the matched-filtered
-acceleration from the positions, and computes the nominal thrust the vehicle actually
-produces for the logged command (its own motor lag when a vehicle config is given).
+`prepare_flight` drops stale rows, puts the log on a uniform time grid, estimates velocity and
+the matched-filtered acceleration from the positions, computes the nominal thrust the vehicle
+actually produces for the logged command (its own motor lag when a vehicle config is given),
+selects the flight samples from the data (`gcs.sim2real.segments`) and checks them for unit
+mistakes that are certain (raising `FlightLogError` naming the file and column). Everything it
+leaves out, and why, is in `FlightData.exclusions`; the attitude convention and the robust
+weights come after, in `gcs.sim2real.checks`.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
 from gcs.flightlog import FlightLog, FlightLogError, UnanalysableFlightError
 from gcs.geometry import quat_normalize, quat_to_rotation
+from gcs.sim2real.segments import AIRBORNE_MIN_HEIGHT_M, Exclusion, exclusion, select_airborne
 from gcs.sim2real.signals import DerivativeFilter, correlate_at, correlate_valid, derivative_filter, position_noise_std
 from gcs.types import GRAVITY_M_S2
 from gcs.vehicle import ROTOR_COUNT, VehicleConfig
+
+__all__ = ["AIRBORNE_MIN_HEIGHT_M", "FlightData", "NominalModel", "nominal_drag_acceleration", "prepare_flight"]
 
 DEFAULT_WINDOW_S = 0.25
 """Savitzky-Golay window [s]: ~0.02 m/s^2 acceleration noise for 1 mm mocap noise at 100 Hz."""
 DEFAULT_EVAL_RATE_HZ = 20.0
 """Rate [Hz] at which filtered signals are compared (the filter passes little above ~6 Hz)."""
-AIRBORNE_MIN_HEIGHT_M = 0.03
-"""Samples whose filter window touches a height below this are ground contact, not flight."""
 _GRID_JITTER_TOLERANCE = 0.01
-_THRUST_RATIO_RANGE = (0.6, 1.6)
+THRUST_RATIO_CERTAIN_ERROR = 3.0
+"""A thrust more than this factor away from what the motion needs (m |a + g|) is a unit error, not physics:
+grams or kilogram-force for newtons, a normalised 0..1 thrust of a vehicle heavier than ~0.3 kg. No
+propeller model is off by 3x, a payload that triples the mass leaves no thrust margin to fly with."""
+THRUST_RATIO_NOTEWORTHY = (0.8, 1.25)
+"""Outside this band the thrust/need ratio is reported as a warning (a thrust or mass mismatch to expect)."""
 _MAX_PLAUSIBLE_ACCELERATION_M_S2 = 60.0
-_MIN_UPRIGHT_COSINE = 0.3
-_MIN_TILT_ACCELERATION_M_S2 = 0.3
-_MIN_ATTITUDE_CORRELATION = 0.5
-_MAX_STEADY_LEAN_ACCELERATION_M_S2 = 3.0
-"""A steady horizontal thrust component this large (a ~17 deg lean) is a convention error, not wind."""
 
 
 @dataclass(frozen=True)
@@ -89,11 +94,19 @@ class FlightData:
         mass: [kg].
         height: above the ground plane [m], (T,).
         neighbours: other agents' positions [m; ENU] on this grid, (K, T, 3).
-        index: evaluation sample indices (M,), decimated, inside the filter window, airborne.
+        index: evaluation sample indices (M,), decimated, inside the filter window, flight only.
         measured: matched-filtered measured acceleration at `index` [m/s^2], (M, 3).
         filter: the derivative filter used.
         noise_position_m: estimated mocap noise std [m].
         noise_acceleration_m_s2: its std after the SG second derivative [m/s^2] per axis.
+        quaternion: the logged attitude as read, wxyz (T, 4) (the convention check compares readings).
+        excluded: samples that are not flight (ground contact, transients, stale rows) (T,) bool.
+        exclusions: what was left out and why (`gcs.sim2real.segments.Exclusion`).
+        weight: robust weight of each evaluation point in every fit and score (M,) (1 until
+            `gcs.sim2real.checks` sets the Huber weights).
+        warnings: plausibility findings that did not stop the analysis.
+        meta: the log's sidecar (thrust calibration, converter, ...).
+        checks: what `gcs.sim2real.checks` found (attitude readings compared, robust weights).
     """
 
     name: str
@@ -114,6 +127,13 @@ class FlightData:
     filter: DerivativeFilter
     noise_position_m: float
     noise_acceleration_m_s2: float
+    quaternion: np.ndarray
+    excluded: np.ndarray
+    exclusions: tuple[Exclusion, ...]
+    weight: np.ndarray
+    warnings: tuple[str, ...] = ()
+    meta: dict[str, Any] = field(default_factory=dict)
+    checks: dict[str, Any] = field(default_factory=dict)
 
     def filtered(self, signal: np.ndarray) -> np.ndarray:
         """A model acceleration signal (T, ...) through the matched kernel, at `index` -> (M, ...)."""
@@ -129,10 +149,15 @@ def prepare_flight(
     eval_rate_hz: float = DEFAULT_EVAL_RATE_HZ,
     ground_z_m: float = 0.0,
 ) -> FlightData:
-    """Check a log, resample it to a uniform grid and estimate its accelerations (see module doc)."""
+    """Resample a log to a uniform grid, estimate its accelerations and select its flight samples (module doc).
+
+    Raises:
+        FlightLogError: a certain unit mistake (millimetres, a thrust 3x off what the motion needs).
+        UnanalysableFlightError: a well-formed log without enough flight to analyse.
+    """
     nominal = nominal or NominalModel()
     name = log.source or "<flight log>"
-    t, position, quaternion, thrust_command, velocity_logged = _uniform(log)
+    t, position, quaternion, thrust_command, velocity_logged, holes = _uniform(log)
     dt = float(t[1] - t[0])
     filt = derivative_filter(window_s, dt)
     if t.shape[0] < filt.window + 2:
@@ -149,17 +174,26 @@ def prepare_flight(
         nominal.motor_constant > 0
     ) else np.zeros_like(thrust)
     drag = ROTOR_COUNT * nominal.rotor_drag_coefficient * hover_speed / log.mass
-    _check_units(name, log.mass, position, rotation, thrust_command, velocity, acceleration_all, filt.half,
-                 nominal_drag_acceleration(rotation, velocity, drag), converter=log.meta.get("converter"))
+    _check_positions(name, acceleration_all, filt.half)
 
+    specific_force = np.linalg.norm(acceleration_all + np.array([0.0, 0.0, GRAVITY_M_S2]), axis=1)
+    thrust_acceleration = correlate_valid((thrust / log.mass)[:, None], filt.matched_second)[:, 0]
+    floor_known = log.meta.get("height_above_ground", True) is not False
+    segmentation = select_airborne(t, dt, thrust_acceleration, specific_force, height if floor_known else None)
+    excluded = segmentation.excluded | holes.mask
+    flying = ~excluded & np.isfinite(specific_force)
+    warnings = _check_thrust(name, thrust_acceleration[flying], specific_force[flying],
+                             converter=log.meta.get("converter"), mass=log.mass)
+
+    exclusions = (*holes.exclusions, *segmentation.exclusions)
     step = max(round(1.0 / (eval_rate_hz * dt)), 1)
     candidates = np.arange(filt.window, t.shape[0] - filt.window, step)
-    grounded = height < AIRBORNE_MIN_HEIGHT_M
-    near_ground = correlate_valid(grounded.astype(float)[:, None], np.ones(filt.window))[:, 0] > 0
+    near_ground = correlate_valid(excluded.astype(float)[:, None], np.ones(filt.window))[:, 0] > 0
     index = candidates[~near_ground[candidates]]
     if index.size < 10:
+        left_out = "; ".join(f"{e.rule} {e.seconds:.1f} s" for e in exclusions) or "nothing left out"
         raise UnanalysableFlightError(
-            f"{name}: column 'pz': fewer than 10 airborne samples (is the vehicle flying?)"
+            f"{name}: column 'pz': fewer than 10 airborne samples of {t[-1]:.1f} s (is the vehicle flying? {left_out})"
         )
 
     axial_speed = np.abs(np.einsum("ti,ti->t", rotation[:, :, 2], velocity))
@@ -188,6 +222,12 @@ def prepare_flight(
         filter=filt,
         noise_position_m=position_noise_std(position),
         noise_acceleration_m_s2=position_noise_std(position) * float(np.linalg.norm(filt.second)),
+        quaternion=quaternion,
+        excluded=excluded,
+        exclusions=exclusions,
+        weight=np.ones(index.shape[0]),
+        warnings=tuple(warnings),
+        meta=dict(log.meta),
     )
 
 
@@ -229,24 +269,64 @@ def nominal_drag_acceleration(rotation: np.ndarray, velocity: np.ndarray, drag_1
     return -np.einsum("tij,tj->ti", rotation, body_velocity) * drag_1_s[:, None]
 
 
-def _uniform(log: FlightLog) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray | None]:
-    """Time from the start, positions, quaternions, thrust and velocities on a uniform grid."""
+MAX_BRIDGED_GAP_SAMPLES = 3.0
+"""Interpolation bridges holes (dropped or stale rows) of at most this many sample periods; longer holes are gaps."""
+
+
+@dataclass(frozen=True)
+class _Holes:
+    """Grid samples inside holes too long to interpolate over, and the exclusion records of stale rows and gaps."""
+
+    mask: np.ndarray
+    exclusions: tuple[Exclusion, ...]
+
+
+def _uniform(
+    log: FlightLog,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray | None, _Holes]:
+    """Time from the start, positions, quaternions, thrust and velocities on a uniform grid, and the holes.
+
+    A row equal to the previous one in every measured column while the time advances is not a
+    measurement (real sensors never repeat to the last digit; a logger re-storing its last record
+    does): it is dropped and its instant interpolated from its neighbours. Holes longer than
+    `MAX_BRIDGED_GAP_SAMPLES` periods (logging gaps, long stale runs) are not interpolated over:
+    their samples are excluded.
+    """
     t = log.t - log.t[0]
+    columns = [log.position, log.quaternion, log.thrust[:, None]] + ([log.velocity] if log.velocity is not None else [])
+    values = np.concatenate(columns, axis=1)
+    repeated = np.concatenate([[False], np.all(values[1:] == values[:-1], axis=1)])
     steps = np.diff(t)
     dt = float(np.median(steps))
     grid: np.ndarray
-    if np.max(np.abs(steps - dt)) <= _GRID_JITTER_TOLERANCE * dt:
+    if not repeated.any() and np.max(np.abs(steps - dt)) <= _GRID_JITTER_TOLERANCE * dt:
         grid = np.arange(t.shape[0]) * dt
-        return grid, log.position, log.quaternion, log.thrust, log.velocity
+        return grid, log.position, log.quaternion, log.thrust, log.velocity, _Holes(np.zeros(t.shape[0], bool), ())
     # Real logs (PX4 topics, mocap over Wi-Fi) jitter: interpolate onto the median period.
+    keep = ~repeated
+    t_kept = t[keep]
     grid = np.arange(int(t[-1] / dt) + 1) * dt
 
     def interp(values: np.ndarray) -> np.ndarray:
-        return np.stack([np.interp(grid, t, values[:, i]) for i in range(values.shape[1])], axis=1)
+        return np.stack([np.interp(grid, t_kept, values[keep][:, i]) for i in range(values.shape[1])], axis=1)
 
     previous = np.searchsorted(t, grid, side="right") - 1  # the command in force (zero-order hold)
+    after = np.clip(np.searchsorted(t_kept, grid, side="left"), 1, t_kept.shape[0] - 1)
+    hole = (t_kept[after] - t_kept[after - 1]) > MAX_BRIDGED_GAP_SAMPLES * dt
+    records = []
+    if repeated.any():
+        stale_on_grid = repeated[np.clip(np.round(grid / dt).astype(int), 0, t.shape[0] - 1)] & ~hole
+        records.append(exclusion(
+            "stale_rows", f"{int(repeated.sum())} row(s) repeat the previous row exactly in every column (a logger "
+            "storing an unchanged record): dropped and interpolated over (the samples stay in)",
+            stale_on_grid, grid, dt))
+    if hole.any():
+        records.append(exclusion(
+            "data_gap", f"no fresh sample for more than {MAX_BRIDGED_GAP_SAMPLES:g} sample periods (a logging gap or a "
+            "long run of repeated rows): not interpolated over", hole, grid, dt))
     velocity = None if log.velocity is None else interp(log.velocity)
-    return grid, interp(log.position), quat_normalize(interp(log.quaternion)), log.thrust[previous], velocity
+    holes = _Holes(hole, tuple(records))
+    return grid, interp(log.position), quat_normalize(interp(log.quaternion)), log.thrust[previous], velocity, holes
 
 
 def _fill_edges(values: np.ndarray, half: int) -> np.ndarray:
@@ -256,31 +336,8 @@ def _fill_edges(values: np.ndarray, half: int) -> np.ndarray:
     return out
 
 
-def _check_units(
-    name: str,
-    mass: float,
-    position: np.ndarray,
-    rotation: np.ndarray,
-    thrust: np.ndarray,
-    velocity: np.ndarray,
-    acceleration: np.ndarray,
-    half: int,
-    nominal_drag: np.ndarray,
-    converter: str | None = None,
-) -> None:
-    """Raise FlightLogError for the usual unit and convention mistakes, naming the column.
-
-    `converter` names the tool that wrote the log from another format (the sidecar's
-    "converter"): its thrust is in newtons by construction, so a thrust that does not carry
-    the vehicle is not a unit mistake but a vehicle the multicopter thrust model does not
-    describe (a VTOL's lift and pusher motors, a wrong hover-thrust estimate):
-    `UnanalysableFlightError`.
-
-    The attitude checks compare the motion with what the nominal model predicts from the logged
-    attitude: thrust tilt plus the nominal rotor drag `nominal_drag` [m/s^2] (T, 3). Without the
-    drag, a vehicle whose nominal drag is large (literature Crazyflie: ~0.8 m/s^2 per m/s) leans
-    into it in steady flight, and that honest lean looked like a quaternion-order error.
-    """
+def _check_positions(name: str, acceleration: np.ndarray, half: int) -> None:
+    """Positions in millimetres make the motion implausible whatever the physics: refuse them."""
     inner = acceleration[half : acceleration.shape[0] - half]
     typical_acceleration = float(np.median(np.linalg.norm(inner, axis=1)))
     if typical_acceleration > _MAX_PLAUSIBLE_ACCELERATION_M_S2:
@@ -288,45 +345,42 @@ def _check_units(
             f"{name}: columns 'px,py,pz' imply a median acceleration of {typical_acceleration:.0f} m/s^2; "
             "positions must be metres (millimetres by mistake?)"
         )
-    upright = float(np.median(rotation[:, 2, 2]))
-    if upright < _MIN_UPRIGHT_COSINE:
-        raise FlightLogError(
-            f"{name}: columns 'qw,qx,qy,qz' put the body z axis {math.degrees(math.acos(max(-1, upright))):.0f} deg "
-            "from vertical for most of the flight; expected scalar-first (w, x, y, z) body(FLU)->world "
-            "(xyzw order or NED/FRD by mistake?)"
-        )
-    predicted = rotation[:, :2, 2] * (thrust / mass)[:, None] + nominal_drag[:, :2]  # horizontal, nominal model
-    valid = np.isfinite(acceleration[:, 0])
-    # Thrust against what the motion needs, m |a + g e3| (m g in hover), over the whole flight.
-    needed = mass * np.linalg.norm(acceleration[valid] + np.array([0.0, 0.0, GRAVITY_M_S2]), axis=1)
-    ratio = float(np.median(thrust[valid] / np.maximum(needed, 1e-9)))
-    low, high = _THRUST_RATIO_RANGE
-    if not low <= ratio <= high and converter is not None:
+
+
+def _check_thrust(
+    name: str, thrust_acceleration: np.ndarray, specific_force: np.ndarray, *, converter: str | None, mass: float
+) -> list[str]:
+    """The thrust against what the motion needs, over the flight samples: refuse only a certain unit error.
+
+    A thrust 3x off (`THRUST_RATIO_CERTAIN_ERROR`) is no vehicle's physics; a thrust 0.65 or 1.5x
+    what the motion needs is (a thrust-model or mass mismatch, a payload): the analysis goes on
+    and says so. `converter` names the tool that wrote the log from another format (sidecar
+    "converter"): its thrust is newtons by construction, so a 3x mismatch there is a vehicle the
+    multicopter thrust model does not describe (a VTOL's lift and pusher motors):
+    `UnanalysableFlightError`.
+
+    Args:
+        thrust_acceleration: modelled T/m at the flight samples [m/s^2] (n,).
+        specific_force: |a + g e3| at the same samples [m/s^2] (n,).
+    """
+    if thrust_acceleration.size == 0:
+        return []
+    ratio = float(np.median(thrust_acceleration) / np.median(specific_force))
+    limit = THRUST_RATIO_CERTAIN_ERROR
+    if not 1.0 / limit <= ratio <= limit and converter is not None:
         raise UnanalysableFlightError(
             f"{name}: the thrust converted by {converter} is {ratio:.2f} x the thrust the motion needs "
             "(m |a + g|), so the multicopter thrust model does not describe this flight (a VTOL, or a "
             "hover-thrust estimate that does not hold)"
         )
-    if not low <= ratio <= high:
+    if not 1.0 / limit <= ratio <= limit:
         raise FlightLogError(
             f"{name}: column 'thrust' is {ratio:.2f} x the thrust the motion needs (m g in hover, mass {mass} kg "
             "from the sidecar); it must be the collective thrust command in newtons (normalised 0..1 or grams "
             "by mistake, or a wrong 'mass'?)"
         )
-    lean = float(np.linalg.norm(predicted[valid].mean(axis=0) - acceleration[valid, :2].mean(axis=0)))
-    if lean > _MAX_STEADY_LEAN_ACCELERATION_M_S2:
-        raise FlightLogError(
-            f"{name}: columns 'qw,qx,qy,qz' lean the thrust by a steady {lean:.1f} m/s^2 that the motion does not "
-            "show; expected scalar-first (w, x, y, z) body(FLU)->world (xyzw order or world->body by mistake?)"
-        )
-    # Per-axis means removed: a steady tilt against wind legitimately moves nothing.
-    measured_h = (acceleration[valid, :2] - acceleration[valid, :2].mean(axis=0)).ravel()
-    predicted_h = (predicted[valid] - predicted[valid].mean(axis=0)).ravel()
-    if np.mean(predicted_h**2) > _MIN_TILT_ACCELERATION_M_S2**2 and np.std(measured_h) > 0:
-        correlation = float(np.corrcoef(measured_h, predicted_h)[0, 1])
-        if correlation < _MIN_ATTITUDE_CORRELATION:
-            raise FlightLogError(
-                f"{name}: columns 'qw,qx,qy,qz' do not explain the horizontal acceleration (correlation "
-                f"{correlation:.2f} between measured and thrust-tilt acceleration); expected scalar-first (w, x, y, z) "
-                "body(FLU)->world (xyzw order, world->body or NED by mistake?)"
-            )
+    low, high = THRUST_RATIO_NOTEWORTHY
+    if not low <= ratio <= high:
+        return [f"column 'thrust' is {ratio:.2f} x the thrust the motion needs (m |a + g|, mass {mass} kg): "
+                "expect a thrust-scale or mass mismatch in the result"]
+    return []

@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 
 from gcs.flightlog import FlightLog, UnanalysableFlightError
+from gcs.sim2real.checks import check_flight
 from gcs.sim2real.data import DEFAULT_WINDOW_S, FlightData, NominalModel, prepare_flight
 from gcs.sim2real.effects import EFFECTS
 from gcs.sim2real.fit import FitResult, residuals
@@ -215,7 +216,8 @@ def _prepare_all(
         for i, log in enumerate(group):
             neighbours = [o for j, o in enumerate(group) if j != i]
             try:
-                out.append(prepare_flight(log, neighbours=neighbours, nominal=nominal, window_s=window_s))
+                flight = prepare_flight(log, neighbours=neighbours, nominal=nominal, window_s=window_s)
+                out.append(check_flight(flight))
             except UnanalysableFlightError as error:
                 skipped.append(Unanalysed(source=log.source or "<flight log>", reason=str(error), role=role))
     return out

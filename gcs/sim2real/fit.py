@@ -5,6 +5,8 @@ flights, bounds by `scipy.optimize.lsq_linear` on the small Cholesky-reduced sys
 parameters by a grid search with bounded scalar refinement, coordinate-wise when an effect set
 has several. Every comparison uses the matched-filtered signals at the decimated evaluation
 points of each flight (see `gcs.sim2real.signals`), so a fit costs a few strided dot products.
+Each evaluation point counts with its robust weight (`FlightData.weight`, Huber weights from
+`gcs.sim2real.checks`): the sums of squares here are weighted sums.
 """
 
 from __future__ import annotations
@@ -37,7 +39,7 @@ class FitResult:
     Attributes:
         effects: effect names, in the order added.
         params: 'effect.parameter' -> value in the reported units (JSON / vehicle config).
-        rss: residual sum of squares over all flights' evaluation points [(m/s^2)^2].
+        rss: weighted residual sum of squares over all flights' evaluation points [(m/s^2)^2].
         points: number of evaluation points (each has 3 axes).
     """
 
@@ -80,7 +82,8 @@ class _Problem:
         total = 0.0
         for flight, cache in zip(self.flights, self.static, strict=True):
             u = thrust_direction_acceleration(flight, searched)
-            target = flight.measured - flight.filtered(nominal_base(flight, u))
+            root_weight = np.sqrt(flight.weight)[:, None]
+            target = (flight.measured - flight.filtered(nominal_base(flight, u))) * root_weight
             total += float(np.sum(target**2))
             if p == 0:
                 continue
@@ -92,20 +95,20 @@ class _Problem:
                     blocks.append(cache[name])
                 else:
                     blocks.append(flight.filtered(dynamic_columns(flight, name, u, searched)))
-            X = np.concatenate(blocks, axis=2).reshape(-1, p)
+            X = (np.concatenate(blocks, axis=2) * root_weight[:, :, None]).reshape(-1, p)
             gram += X.T @ X
             moment += X.T @ target.reshape(-1)
         params = dict(searched)
         if p == 0:
             return params, total
-        beta = _bounded_least_squares(gram, moment, self.bounds)
+        beta = bounded_least_squares(gram, moment, self.bounds)
         rss = max(total - 2.0 * float(beta @ moment) + float(beta @ gram @ beta), 0.0)
         for (name, coefficient), value in zip(self.linear, beta, strict=True):
             params[f"{name}.{coefficient}"] = reported_value(name, coefficient, float(value))
         return params, rss
 
 
-def _bounded_least_squares(gram: np.ndarray, moment: np.ndarray, lower: np.ndarray) -> np.ndarray:
+def bounded_least_squares(gram: np.ndarray, moment: np.ndarray, lower: np.ndarray) -> np.ndarray:
     """argmin b' G b - 2 m' b subject to b >= lower, for a small positive semi-definite G."""
     scale = np.sqrt(np.maximum(np.diag(gram), 1e-30))
     g = gram / np.outer(scale, scale) + 1e-12 * np.eye(gram.shape[0])
@@ -158,5 +161,8 @@ def residuals(flights: Sequence[FlightData], params: dict[str, float]) -> list[n
     return [flight.measured - flight.filtered(model_acceleration(flight, params)) for flight in flights]
 
 
-def rss_of(flights: Sequence[FlightData], params: dict[str, float]) -> float:
-    return float(sum(np.sum(r**2) for r in residuals(flights, params)))
+def weighted_mse(flights: Sequence[FlightData], res: Sequence[np.ndarray]) -> float:
+    """Robust-weighted mean squared residual norm [(m/s^2)^2] of residuals (M, 3) per flight."""
+    total = sum(float(np.sum(f.weight * np.sum(r**2, axis=1))) for f, r in zip(flights, res, strict=True))
+    return total / max(sum(float(np.sum(f.weight)) for f in flights), 1e-12)
+

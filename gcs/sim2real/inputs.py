@@ -1,7 +1,8 @@
 """Reading flight logs for the gap tool and grouping agents into flights (the file edge).
 
 `load_flight_logs` reads DESIGN §8 CSVs and converts PX4 ULogs (`.ulg`, through
-`gcs.recording.ulog_import`, airborne part only; they need the vehicle mass) and recorded MCAP sessions
+`gcs.recording.ulog_import`, the whole log with take-off and landing: the analysis finds the flight
+samples from the data, not from PX4's land detector; they need the vehicle mass) and recorded MCAP sessions
 (`.mcap`, every agent or the selected ones, through `gcs.recording.export`; the agents of
 one session form one flight), so the analysis never sees anything but `FlightLog`.
 """
@@ -37,7 +38,7 @@ def load_flight_logs(
 
             if mass_kg is None:
                 raise FlightLogError(f"{path}: a PX4 ULog does not record the vehicle mass; give --mass")
-            logs.append(import_ulog(path, mass_kg=mass_kg, airborne_only=True).log)
+            logs.append(import_ulog(path, mass_kg=mass_kg).log)
         elif suffix == ".mcap":
             from gcs.recording.export import export_agent
             from gcs.recording.reader import read_session

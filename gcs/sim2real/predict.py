@@ -14,7 +14,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from gcs.sim2real.data import AIRBORNE_MIN_HEIGHT_M, FlightData
+from gcs.sim2real.data import FlightData
 from gcs.sim2real.effects import model_acceleration
 
 HORIZONS_S = (0.5, 1.0)
@@ -34,8 +34,7 @@ def prediction_errors(flight: FlightData, params: dict[str, float], horizon_s: f
     starts = np.arange(half, flight.t.shape[0] - half - steps, max(round(START_SPACING_S / flight.dt), 1))
     if starts.size == 0:
         return np.zeros(0)
-    airborne = flight.height > AIRBORNE_MIN_HEIGHT_M
-    grounded_before = np.concatenate([[0], np.cumsum(~airborne)])
+    grounded_before = np.concatenate([[0], np.cumsum(flight.excluded)])  # no horizon may touch a non-flight sample
     clear = grounded_before[starts + steps + 1] - grounded_before[starts] == 0
     starts = starts[clear]
     acceleration = model_acceleration(flight, params)

@@ -21,6 +21,13 @@ of independent manoeuvres (a 20 s step flight has six), not by the number of sam
 and its held-out improvement (the relative drop of the held-out mean squared residual) is at
 least `MIN_HOLDOUT_IMPROVEMENT`. The significant candidate with the largest held-out
 improvement joins the set; selection stops when none is significant.
+
+**Alternatives.** Other significant candidates of a step that the held-out flights cannot tell
+from the one chosen (the Diebold-Mariano test that the chosen one's held-out loss is lower gives
+p >= `ALTERNATIVE_LEVEL`) are its alternatives: effects that explain the held-out flights about
+as well. Flights that cannot separate two effects must say so, not pick one with false confidence.
+
+All means of squared residuals are weighted by the robust weights (`FlightData.weight`).
 """
 
 from __future__ import annotations
@@ -34,7 +41,7 @@ from scipy.stats import f as f_distribution
 
 from gcs.sim2real.data import FlightData
 from gcs.sim2real.effects import EFFECTS
-from gcs.sim2real.fit import FitResult, fit_effects, residuals
+from gcs.sim2real.fit import FitResult, fit_effects, residuals, weighted_mse
 from gcs.sim2real.signals import long_run_variance
 
 DEFAULT_ALPHA = 0.01
@@ -45,6 +52,8 @@ MIN_HOLDOUT_IMPROVEMENT = 0.05
 """A candidate must cut the held-out mean squared residual by at least this fraction."""
 GROUND_EFFECT_MAX_HEIGHT_M = 0.5
 """Ground effect is only a candidate when some flight flies below this height [m]."""
+ALTERNATIVE_LEVEL = 0.05
+"""A significant candidate is an alternative unless the chosen one is better on the held-out flights at this level."""
 
 
 @dataclass(frozen=True)
@@ -60,6 +69,7 @@ class CandidateScore:
         holdout_pvalue: held-out likelihood-ratio p-value (decimated).
         dm_pvalue: Diebold-Mariano p-value on the held-out flights (reported only).
         significant: both tests pass at alpha / K and the improvement is large enough.
+        holdout_residuals: the held-out residuals (M, 3) per flight with this candidate.
     """
 
     effect: str
@@ -70,6 +80,22 @@ class CandidateScore:
     holdout_pvalue: float
     dm_pvalue: float
     significant: bool
+    holdout_residuals: list[np.ndarray] = field(default_factory=list, repr=False, compare=False)
+
+
+@dataclass(frozen=True)
+class Alternative:
+    """A candidate that explains the held-out flights about as well as the effect chosen at its step.
+
+    Attributes:
+        score: the candidate on the same base as the chosen effect.
+        instead_of: the chosen effect.
+        pvalue: Diebold-Mariano p-value that the chosen effect's held-out loss is lower.
+    """
+
+    score: CandidateScore
+    instead_of: str
+    pvalue: float
 
 
 @dataclass(frozen=True)
@@ -81,32 +107,38 @@ class Selection:
         final: the selected set's joint fit (equals `nominal` when nothing is significant).
         alone: each applicable effect alone on top of the nominal model.
         steps: the candidates scored at each forward step.
+        alternatives: per selected effect (in order), the candidates of its step the held-out
+            flights cannot tell from it.
     """
 
     nominal: FitResult
     final: FitResult
     alone: list[CandidateScore]
     steps: list[list[CandidateScore]] = field(default_factory=list)
+    alternatives: list[list[Alternative]] = field(default_factory=list)
 
     @property
     def selected(self) -> tuple[str, ...]:
         return self.final.effects
 
 
-def applicable_effects(flights: Sequence[FlightData]) -> list[str]:
-    """Effects the data can reveal: downwash needs other agents, ground effect low flight."""
-    names = []
-    for name in EFFECTS:
-        if name == "downwash" and not any(f.neighbours.shape[0] for f in flights):
-            continue
-        if name == "ground_effect" and not any(np.min(f.height[f.index]) < GROUND_EFFECT_MAX_HEIGHT_M for f in flights):
-            continue
-        names.append(name)
-    return names
+def applicable_effects(flights: Sequence[FlightData], excluded: Sequence[str] = ()) -> list[str]:
+    """Effects the data can reveal: downwash needs other agents, ground effect low flight; minus `excluded`
+    (effects the signals cannot observe, e.g. a thrust scale under a hover calibration)."""
+    return [name for name in EFFECTS if name not in excluded and not_applicable_reason(name, flights) is None]
 
 
-def _mse(res: Sequence[np.ndarray]) -> float:
-    return float(sum(np.sum(r**2) for r in res) / max(sum(r.shape[0] for r in res), 1))
+def not_applicable_reason(name: str, flights: Sequence[FlightData]) -> str | None:
+    """Why an effect cannot show in these flights at all, or None."""
+    if name == "downwash" and not any(f.neighbours.shape[0] for f in flights):
+        return "no other agent flew in these flights"
+    if name == "ground_effect" and all(f.meta.get("height_above_ground", True) is False for f in flights):
+        return "the logs' height is not above the ground (z = 0 is the EKF origin, sidecar height_above_ground)"
+    above_ground = [f for f in flights if f.meta.get("height_above_ground", True) is not False]
+    low = [f for f in above_ground if np.min(f.height[f.index]) < GROUND_EFFECT_MAX_HEIGHT_M]
+    if name == "ground_effect" and not low:
+        return f"no flight went below {GROUND_EFFECT_MAX_HEIGHT_M:g} m"
+    return None
 
 
 def f_test_pvalue(rss_base: float, rss_new: float, extra: int, total: int, effective_samples: float) -> float:
@@ -125,12 +157,17 @@ def holdout_lr_pvalue(mse_base: float, mse_new: float, extra: int, effective_sam
     return float(chi2.sf(effective_samples * np.log(mse_base / mse_new), max(extra, 1)))
 
 
-def diebold_mariano_pvalue(base: Sequence[np.ndarray], new: Sequence[np.ndarray], bandwidths: Sequence[int]) -> float:
-    """One-sided p-value that `new` residuals (list of (M, 3)) have a lower expected squared norm."""
+def diebold_mariano_pvalue(
+    base: Sequence[np.ndarray], new: Sequence[np.ndarray], bandwidths: Sequence[int],
+    weights: Sequence[np.ndarray] | None = None,
+) -> float:
+    """One-sided p-value that `new` residuals (list of (M, 3)) have a lower expected (weighted) squared norm."""
     total = 0.0
     variance = 0.0
-    for r0, r1, bandwidth in zip(base, new, bandwidths, strict=True):
-        d = np.sum(r0**2, axis=1) - np.sum(r1**2, axis=1)
+    if weights is None:
+        weights = [np.ones(r.shape[0]) for r in base]
+    for r0, r1, bandwidth, w in zip(base, new, bandwidths, weights, strict=True):
+        d = w * (np.sum(r0**2, axis=1) - np.sum(r1**2, axis=1))
         total += float(np.sum(d))
         if d.shape[0] > 2:
             variance += d.shape[0] * max(long_run_variance(d, bandwidth), 0.0)
@@ -167,16 +204,18 @@ def score_candidate(
     """Fit base + `name` and test it against `base` (see the module doc)."""
     fit = fit_effects(fit_flights, (*base.effects, name))
     new_holdout = residuals(holdout_flights, fit.params)
-    mse_base, mse_new = _mse(base_holdout), _mse(new_holdout)
+    mse_base, mse_new = weighted_mse(holdout_flights, base_holdout), weighted_mse(holdout_flights, new_holdout)
     holdout_improvement = 1.0 - mse_new / mse_base if mse_base > 0 else 0.0
     fit_improvement = 1.0 - fit.rss / base.rss if base.rss > 0 else 0.0
     f_p = f_test_pvalue(
         base.rss, fit.rss, EFFECTS[name].parameter_count, fit.parameter_count, _effective_samples(fit_flights)
     )
-    dm_p = diebold_mariano_pvalue(base_holdout, new_holdout, _bandwidths(holdout_flights))
+    dm_p = diebold_mariano_pvalue(base_holdout, new_holdout, _bandwidths(holdout_flights),
+                                  [f.weight for f in holdout_flights])
     holdout_p = holdout_lr_pvalue(mse_base, mse_new, EFFECTS[name].parameter_count, _effective_samples(holdout_flights))
     significant = f_p < level and holdout_p < level and holdout_improvement >= MIN_HOLDOUT_IMPROVEMENT
-    return CandidateScore(name, fit, holdout_improvement, fit_improvement, f_p, holdout_p, dm_p, significant)
+    return CandidateScore(name, fit, holdout_improvement, fit_improvement, f_p, holdout_p, dm_p, significant,
+                          new_holdout)
 
 
 def forward_select(
@@ -186,15 +225,20 @@ def forward_select(
     candidates: Sequence[str] | None = None,
     alpha: float = DEFAULT_ALPHA,
     max_effects: int = 4,
+    unobservable: Sequence[str] = (),
 ) -> Selection:
-    """Select effects by forward selection (see the module doc)."""
-    names = list(candidates) if candidates is not None else applicable_effects([*fit_flights, *holdout_flights])
+    """Select effects by forward selection (see the module doc); `unobservable` effects are no candidates."""
+    names = (
+        [n for n in candidates if n not in unobservable] if candidates is not None
+        else applicable_effects([*fit_flights, *holdout_flights], unobservable)
+    )
     nominal = fit_effects(fit_flights, ())
     nominal_holdout = residuals(holdout_flights, nominal.params)
     level = alpha / max(len(names), 1)
     alone = [score_candidate(n, nominal, fit_flights, holdout_flights, nominal_holdout, level) for n in names]
     current, current_holdout = nominal, nominal_holdout
     steps: list[list[CandidateScore]] = []
+    alternatives: list[list[Alternative]] = []
     step_scores = alone
     while len(current.effects) < max_effects:
         passing = [s for s in step_scores if s.significant]
@@ -202,6 +246,7 @@ def forward_select(
             break
         best = max(passing, key=lambda s: s.holdout_improvement)
         steps.append(step_scores)
+        alternatives.append(_alternatives(best, passing, holdout_flights))
         current = best.fit
         current_holdout = residuals(holdout_flights, current.params)
         remaining = [n for n in names if n not in current.effects]
@@ -211,4 +256,19 @@ def forward_select(
         step_scores = [
             score_candidate(n, current, fit_flights, holdout_flights, current_holdout, level) for n in remaining
         ]
-    return Selection(nominal=nominal, final=current, alone=alone, steps=steps)
+    return Selection(nominal=nominal, final=current, alone=alone, steps=steps, alternatives=alternatives)
+
+
+def _alternatives(
+    best: CandidateScore, passing: Sequence[CandidateScore], holdout_flights: Sequence[FlightData]
+) -> list[Alternative]:
+    """The significant candidates the held-out flights cannot tell from `best` (module doc)."""
+    out = []
+    for other in passing:
+        if other is best:
+            continue
+        p = diebold_mariano_pvalue(other.holdout_residuals, best.holdout_residuals, _bandwidths(holdout_flights),
+                                   [f.weight for f in holdout_flights])
+        if p >= ALTERNATIVE_LEVEL:
+            out.append(Alternative(other, best.effect, p))
+    return sorted(out, key=lambda a: -a.score.holdout_improvement)

@@ -29,8 +29,8 @@ def test_sitl_flight_log_is_diagnosed(tmp_path):
 @pytest.mark.parametrize(
     ("name", "reason"),
     [
-        ("sample.ulg", "no vehicle_land_detected topic"),  # bench log, never flown
-        ("sample_logging_tagged_and_default_params.ulg", "never left the ground"),
+        ("sample.ulg", "motors_off"),  # bench log, never flown: no thrust, whatever the land detector says
+        ("sample_logging_tagged_and_default_params.ulg", "motors_off"),  # armed on the ground, never took off
         ("sample_log_small.ulg", "multicopter thrust model does not describe"),  # VTOL: thrust 0.18 x what it needs
     ],
 )

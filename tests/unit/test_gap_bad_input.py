@@ -10,6 +10,7 @@ import pytest
 from gcs.cli import main
 from gcs.flightlog import FlightLog, FlightLogError, UnanalysableFlightError, write_flight_log
 from gcs.geometry import attitude_from_acceleration, rotation_to_quat
+from gcs.sim2real.checks import check_flight
 from gcs.sim2real.data import prepare_flight
 from gcs.sim2real.diagnose import NoAnalysableFlightError, diagnose
 from gcs.sim2real.inputs import load_flight_logs
@@ -59,8 +60,10 @@ def test_thrust_far_from_weight_in_hover(rng):
 
 def test_quaternion_in_xyzw_order(rng):
     log = _flight(rng)
-    with pytest.raises(FlightLogError, match=r"f\.csv.*'qw,qx,qy,qz'"):
-        prepare_flight(_replace(log, quaternion=np.roll(log.quaternion, -1, axis=1)))
+    with pytest.raises(FlightLogError, match=r"f\.csv: columns 'qw,qx,qy,qz' read as x, y, z, w order explain"):
+        check_flight(prepare_flight(_replace(log, quaternion=np.roll(log.quaternion, -1, axis=1))))
+    flight = check_flight(prepare_flight(log))  # the documented reading is kept and the comparison reported
+    assert flight.checks["attitude_convention"]["used"].startswith("w, x, y, z")
 
 
 def test_not_flying(rng):

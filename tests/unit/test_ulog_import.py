@@ -56,7 +56,8 @@ def test_field_names_of_older_px4_versions():
 
 
 def _synthetic_ulog(path, t_s, north, east, down, roll, pitch, yaw_ned, thrust_normalised, hover):
-    """Take a real SITL log's definitions and replace its data with a known trajectory (pyulog writes it)."""
+    """`hover` is what the log's hover_thrust_estimate says: a number, or an array (T,) of a time-varying estimate."""
+    # Take a real SITL log's definitions and replace its data with a known trajectory (pyulog writes it).
     from pyulog import ULog
 
     ulog = ULog(str(ULOG_DIR / "sample_px4_events.ulg"))
@@ -90,7 +91,7 @@ def _synthetic_ulog(path, t_s, north, east, down, roll, pitch, yaw_ned, thrust_n
         elif data_set.name == "vehicle_thrust_setpoint":
             new["xyz[2]"] = -thrust_normalised
         else:
-            new["hover_thrust"] = np.full(len(t_us), hover)
+            new["hover_thrust"] = np.broadcast_to(hover, t_us.shape)
             new["valid"] = np.ones(len(t_us), dtype=new["valid"].dtype)
         data_set.data = {name: np.asarray(values).astype(data_set.data[name].dtype) for name, values in new.items()}
     ulog.write_ulog(str(path))
@@ -106,6 +107,9 @@ def test_synthetic_ulog_with_known_trajectory(tmp_path):
 
     log = import_ulog(path, mass_kg=0.8).log
     assert len(log) == len(t)
+    # The flight never hovers, so the constant calibration is the MPC_THR_HOVER setting (0.5 in the template
+    # log), never PX4's hover_thrust_estimate (0.45 here).
+    assert log.meta["thrust_calibration"]["method"] == "parameter MPC_THR_HOVER"
     np.testing.assert_allclose(log.t, t - t[0], atol=1e-6)
     # ENU = (east, north, up).
     np.testing.assert_allclose(log.position, np.stack([east, north, -down], axis=1), atol=1e-5)
@@ -115,7 +119,29 @@ def test_synthetic_ulog_with_known_trajectory(tmp_path):
     np.testing.assert_allclose(euler[:, 1], -pitch, atol=1e-5)
     wrapped = np.angle(np.exp(1j * (euler[:, 2] - (np.pi / 2 - yaw_ned))))
     np.testing.assert_allclose(wrapped, 0.0, atol=1e-5)
-    np.testing.assert_allclose(log.thrust, thrust / 0.45 * 0.8 * GRAVITY_M_S2, rtol=1e-5)
+    np.testing.assert_allclose(log.thrust, thrust / 0.5 * 0.8 * GRAVITY_M_S2, rtol=1e-5)
+
+
+def test_thrust_calibration_is_the_steady_hover_of_the_flight_not_the_adapting_estimate(tmp_path):
+    """A 6 s hover at thrust 0.42, then a climb; PX4's estimate drifts from 0.35 to 0.55 (it adapts to the very
+    thrust-scale and battery effects the gap tool looks for): the calibration is the one constant 0.42."""
+    t = np.arange(0.0, 12.0, 0.02)
+    climbing = t > 6.0
+    down = -1.0 - np.where(climbing, 0.5 * (t - 6.0) ** 2 / 6.0, 0.0)
+    zero = np.zeros_like(t)
+    hover_thrust = 0.42
+    thrust = hover_thrust * np.where(climbing, 1.1, 1.0)
+    path = tmp_path / "hover.ulg"
+    _synthetic_ulog(path, t, zero, zero, down, zero, zero, zero, thrust, hover=np.linspace(0.35, 0.55, t.size))
+    result = import_ulog(path, mass_kg=1.2)
+    calibration = result.log.meta["thrust_calibration"]
+    assert calibration["method"] == "steady_hover"
+    assert calibration["hover_thrust"] == pytest.approx(hover_thrust, rel=1e-3)
+    assert calibration["absorbs"] == ["thrust_scale"]  # the gap tool reports thrust_scale as unobservable
+    assert calibration["px4_hover_thrust_estimate_range"] == pytest.approx([0.35, 0.55], abs=1e-6)
+    np.testing.assert_allclose(result.log.thrust, thrust / hover_thrust * 1.2 * GRAVITY_M_S2, rtol=1e-3)
+    given = import_ulog(path, mass_kg=1.2, hover_thrust=0.4).log.meta["thrust_calibration"]
+    assert (given["method"], given["hover_thrust"], given["absorbs"]) == ("given", 0.4, [])
 
 
 def test_not_a_ulog_is_rejected(tmp_path):
