@@ -87,8 +87,16 @@ def run(args: argparse.Namespace) -> int:
             )
     print(result.conclusion())
     for entry in document["selected"]:
-        values = ", ".join(f"{k}={v:.4g}" for k, v in entry["params"].items())
+        values = ", ".join(f"{k}={v:.4g} [{entry['intervals'][k][0]:.4g}, {entry['intervals'][k][1]:.4g}]"
+                           for k, v in entry["params"].items())
         print(f"  {entry['effect']}: {values}")
+    for entry in document["alternatives"]:
+        values = ", ".join(f"{k}={v:.4g}" for k, v in entry["params"].items())
+        print(f"  alternative to {entry['instead_of']}: {entry['effect']} ({values}), held-out improvement "
+              f"{entry['holdout_improvement']:.3f}; to separate them: {entry['separating_manoeuvre']}")
+    for entry in document["observability"]:
+        if entry["status"] in ("unobservable", "absorbed"):
+            print(f"  {entry['statement']}")
     gap = document["gap"]
     print(
         f"  held-out residual RMS {gap['holdout']['before']:.4f} -> {gap['holdout']['after']:.4f} m/s^2 "
@@ -98,6 +106,13 @@ def run(args: argparse.Namespace) -> int:
         print(f"  open-loop position error at {horizon}: {values['before']:.4f} -> {values['after']:.4f} m")
     for entry in document["localization"][:3]:
         print(f"  where: {entry['statement']}")
+    for record in document["files"]:
+        left_out = "; ".join(f"{e['rule']} {e['seconds']:.1f} s" for e in record["exclusions"]
+                             if e["rule"] != "stale_rows")
+        if left_out:
+            print(f"  {record['source']}: left out {left_out}")
+        for warning in record["warnings"]:
+            print(f"  {record['source']}: warning: {warning}")
     for entry in document["unanalysed"]:
         print(f"  not analysed ({entry['role']}): {entry['reason']}")
     if args.json:

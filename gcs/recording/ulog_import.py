@@ -30,7 +30,7 @@ from typing import Any
 
 import numpy as np
 
-from gcs.flightlog import FlightLog, FlightLogError, UnanalysableFlightError
+from gcs.flightlog import REFERENCE_COLUMNS, FlightLog, FlightLogError, UnanalysableFlightError
 from gcs.mavlink_link.frames import frd_to_flu, ned_to_enu, quat_ned_frd_to_enu_flu, yaw_ned_to_enu
 from gcs.types import GRAVITY_M_S2
 
@@ -325,7 +325,7 @@ def _body_rates(topic: Any, attitude: dict[str, np.ndarray], t_us: np.ndarray, n
 
 
 def _reference(topic: Any, t_us: np.ndarray, notes: list[str]) -> np.ndarray | None:
-    """sp_px..sp_yaw (T, 10) in ENU, or None (with a note) when not logged or not fully defined."""
+    """sp_px..sp_yaw (T, 10) in ENU, NaN for the columns not defined throughout; None (with a note) when none is."""
     newer = topic("trajectory_setpoint")
     older = topic("vehicle_local_position_setpoint")
     if newer is not None and "position[0]" in newer:
@@ -346,14 +346,17 @@ def _reference(topic: Any, t_us: np.ndarray, notes: list[str]) -> np.ndarray | N
         notes.append(f"{name}: fields differ from the known PX4 layouts; reference columns not written")
         return None
     held = _hold(data["timestamp"].astype(np.int64), _fields(data, (*columns, "yaw")), t_us)
-    undefined = ~np.all(np.isfinite(held), axis=1)
-    if np.any(undefined):
+    ned = held.copy()
+    undefined = ~np.isfinite(ned)
+    partial = [name for name, bad in zip(REFERENCE_COLUMNS, undefined.T, strict=True) if bad.any()]
+    ned[:, undefined.any(axis=0)] = np.nan  # a column is written only where it is defined throughout
+    if partial:
         notes.append(
-            f"{name}: {100 * np.mean(undefined):.0f}% of samples leave an axis uncontrolled (NaN); "
-            "reference columns not written"
+            f"{name}: {', '.join(partial)}: an axis left uncontrolled (NaN) in part of the flight; "
+            "those reference columns are not written (the others are)"
         )
+    if np.all(np.isnan(ned)):
         return None
-    ned = held
     return np.concatenate(
         [ned_to_enu(ned[:, 0:3]), ned_to_enu(ned[:, 3:6]), ned_to_enu(ned[:, 6:9]), yaw_ned_to_enu(ned[:, 9])[:, None]],
         axis=1,

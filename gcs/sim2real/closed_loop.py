@@ -6,6 +6,10 @@ hold), once with the nominal vehicle and once with the fitted effects (two agent
 vectorized simulation, far apart), and the simulated positions are compared with the logged
 ones: RMS position error [m] over the flight. Uses the simulator and controllers, so it sits
 above the pure analysis modules.
+
+Partial references are used as far as they go: the position references (sp_px, sp_py, sp_pz)
+are needed; absent velocity and acceleration references are zero feed-forward and an absent
+sp_yaw is the logged yaw. Each flight's entry says which columns were used and what was filled.
 """
 
 from __future__ import annotations
@@ -16,8 +20,8 @@ from typing import Any
 import numpy as np
 
 from gcs.control.registry import make_controller
-from gcs.flightlog import FlightLog
-from gcs.geometry import quat_normalize
+from gcs.flightlog import REFERENCE_COLUMNS, FlightLog
+from gcs.geometry import quat_normalize, yaw_from_quat
 from gcs.sim_agents import Simulator
 from gcs.types import QuadState, TrajectorySample
 from gcs.vehicle import EffectsConfig, VehicleConfig
@@ -33,8 +37,7 @@ def fly_references(
     controller_config: Mapping[str, Any] | None = None,
 ) -> np.ndarray:
     """Positions [m; ENU] (V, T, 3) of each vehicle flying the log's references from its initial state."""
-    if log.reference is None:
-        raise ValueError(f"{log.source}: no sp_* reference columns; the closed-loop gap needs them")
+    reference, _filled = complete_reference(log)
     n = len(vehicles)
     offset = np.zeros((n, 3))
     offset[:, 0] = _SEPARATION_M * np.arange(n)
@@ -50,7 +53,6 @@ def fly_references(
     sim = Simulator(list(vehicles), initial_state=state)
     control = make_controller(controller, sim.params, controller_config)
     steps = max(round(dt * sim.rate_hz), 1)
-    reference = log.reference
     out = np.zeros((n, len(log), 3))
     for k in range(len(log)):
         row = reference[k]
@@ -63,6 +65,28 @@ def fly_references(
         out[:, k] = sim.state.position - offset
         sim.step(control.compute(sim.state, target, dt), steps=steps)
     return out
+
+
+def complete_reference(log: FlightLog) -> tuple[np.ndarray, list[str]]:
+    """The log's references (T, 10) with absent columns filled (module doc), and what was filled.
+
+    Raises:
+        ValueError: the log has no position references (sp_px, sp_py, sp_pz).
+    """
+    if log.reference is None or not np.all(np.isfinite(log.reference[:, 0:3])):
+        raise ValueError(f"{log.source}: no sp_px, sp_py, sp_pz reference columns; the closed-loop gap needs them")
+    reference = log.reference.copy()
+    filled = []
+    for i, name in enumerate(REFERENCE_COLUMNS[3:], start=3):
+        if np.all(np.isfinite(reference[:, i])):
+            continue
+        if name == "sp_yaw":
+            reference[:, i] = yaw_from_quat(quat_normalize(log.quaternion))
+            filled.append("sp_yaw: the logged yaw")
+        else:
+            reference[:, i] = 0.0
+            filled.append(f"{name}: zero feed-forward")
+    return reference, filled
 
 
 def closed_loop_gap(
@@ -79,17 +103,22 @@ def closed_loop_gap(
     flights = []
     squared = np.zeros(2)
     count = 0
+    skipped = []
     for log in logs:
-        if log.reference is None:
+        try:
+            _reference, filled = complete_reference(log)
+        except ValueError as missing:
+            skipped.append(str(missing))
             continue
         simulated = fly_references(log, [nominal, fitted], controller=controller, controller_config=controller_config)
         error = np.sum((simulated - log.position[None]) ** 2, axis=2)  # (2, T)
         squared += error.sum(axis=1)
         count += error.shape[1]
         rms = np.sqrt(error.mean(axis=1))
-        flights.append({"flight": log.source, "before": float(rms[0]), "after": float(rms[1])})
+        flights.append({"flight": log.source, "before": float(rms[0]), "after": float(rms[1]),
+                        "references_filled": filled})
     if not count:
-        return {"flights": [], "note": "no log has sp_* reference columns"}
+        return {"flights": [], "note": "no log has sp_px, sp_py, sp_pz reference columns", "skipped": skipped}
     total = np.sqrt(squared / count)
-    return {"before": float(total[0]), "after": float(total[1]), "flights": flights,
+    return {"before": float(total[0]), "after": float(total[1]), "flights": flights, "skipped": skipped,
             "units": "RMS position error of the simulated flight against the log [m]", "controller": controller}

@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from gcs.flightlog import FlightLog, FlightLogError, UnanalysableFlightError
+from gcs.flightlog import REFERENCE_COLUMNS, FlightLog, FlightLogError, UnanalysableFlightError
 from gcs.geometry import quat_normalize, quat_to_rotation
 from gcs.sim2real.segments import AIRBORNE_MIN_HEIGHT_M, Exclusion, exclusion, select_airborne
 from gcs.sim2real.signals import DerivativeFilter, correlate_at, correlate_valid, derivative_filter, position_noise_std
@@ -107,6 +107,7 @@ class FlightData:
         warnings: plausibility findings that did not stop the analysis.
         meta: the log's sidecar (thrust calibration, converter, ...).
         checks: what `gcs.sim2real.checks` found (attitude readings compared, robust weights).
+        reference_columns: the sp_* columns the log has (the closed-loop gap uses them).
     """
 
     name: str
@@ -134,6 +135,7 @@ class FlightData:
     warnings: tuple[str, ...] = ()
     meta: dict[str, Any] = field(default_factory=dict)
     checks: dict[str, Any] = field(default_factory=dict)
+    reference_columns: tuple[str, ...] = ()
 
     def filtered(self, signal: np.ndarray) -> np.ndarray:
         """A model acceleration signal (T, ...) through the matched kernel, at `index` -> (M, ...)."""
@@ -228,7 +230,15 @@ def prepare_flight(
         weight=np.ones(index.shape[0]),
         warnings=tuple(warnings),
         meta=dict(log.meta),
+        reference_columns=reference_columns(log),
     )
+
+
+def reference_columns(log: FlightLog) -> tuple[str, ...]:
+    """The sp_* columns a log carries (absent ones are NaN in `FlightLog.reference`)."""
+    if log.reference is None:
+        return ()
+    return tuple(name for i, name in enumerate(REFERENCE_COLUMNS) if np.all(np.isfinite(log.reference[:, i])))
 
 
 def nominal_thrust(command: np.ndarray, dt: float, nominal: NominalModel) -> np.ndarray:

@@ -1,14 +1,18 @@
 """`diagnose`: flight logs in, the gap diagnosis out (pure: FlightLog objects in, plain data out).
 
 Flights are groups of agent logs flown together (one group per flight; other agents of the
-group are the neighbours that downwash needs). Every agent log is analysed. The result
-serialises to the JSON documented in docs/sim2real.md.
+group are the neighbours that downwash needs). Every agent log is analysed. Besides the
+selected effects the result carries each parameter's confidence interval
+(`gcs.sim2real.uncertainty`), the alternatives the held-out flights cannot tell from the selected
+effects, whether each effect could show in these flights at all (`gcs.sim2real.observability`)
+and, per file, what was left out and why. The result serialises to the JSON documented in
+docs/sim2real.md.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -17,10 +21,12 @@ from gcs.flightlog import FlightLog, UnanalysableFlightError
 from gcs.sim2real.checks import check_flight
 from gcs.sim2real.data import DEFAULT_WINDOW_S, FlightData, NominalModel, prepare_flight
 from gcs.sim2real.effects import EFFECTS
-from gcs.sim2real.fit import FitResult, residuals
+from gcs.sim2real.fit import FitResult, residuals, weighted_mse
 from gcs.sim2real.localize import localize
+from gcs.sim2real.observability import observability, separating_manoeuvre
 from gcs.sim2real.predict import HORIZONS_S, prediction_rms
-from gcs.sim2real.selection import DEFAULT_ALPHA, Selection, forward_select
+from gcs.sim2real.selection import DEFAULT_ALPHA, CandidateScore, Selection, forward_select, not_applicable_reason
+from gcs.sim2real.uncertainty import METHOD, effect_intervals, parameter_intervals
 from gcs.vehicle import EffectsConfig, VehicleConfig
 
 
@@ -55,14 +61,28 @@ class NoAnalysableFlightError(UnanalysableFlightError):
             "prediction": {},
             "localization": [],
             "steps": [],
+            "alternatives": [],
+            "observability": [],
+            "files": [],
             "unanalysed": [u.to_json() for u in self.unanalysed],
             "conclusion": str(self),
         }
 
 
+NOISE_FLOOR_MARGIN = 3.0
+"""A held-out residual this many times the noise floor is called far above it (there is unexplained structure)."""
+
+
 @dataclass(frozen=True)
 class Diagnosis:
-    """Everything the tool found; `to_json` gives the documented JSON."""
+    """Everything the tool found; `to_json` gives the documented JSON.
+
+    Attributes:
+        intervals: confidence interval of each selected parameter ('effect.param' -> (low, high)).
+        candidate_intervals: per alone candidate, its parameters' intervals.
+        observability: per effect, whether these flights could show it (`observability.observability`).
+        unobservable: effects the signals cannot carry at all, with the reason (calibration, no low flight ...).
+    """
 
     selection: Selection
     fit_flights: list[FlightData]
@@ -75,6 +95,10 @@ class Diagnosis:
     prediction: dict[str, dict[str, float]]
     noise_floor_m_s2: float
     unanalysed: tuple[Unanalysed, ...] = ()
+    intervals: dict[str, tuple[float, float]] = field(default_factory=dict)
+    candidate_intervals: dict[str, dict[str, tuple[float, float]]] = field(default_factory=dict)
+    observability: list[dict[str, Any]] = field(default_factory=list)
+    unobservable: dict[str, str] = field(default_factory=dict)
 
     @property
     def selected(self) -> tuple[str, ...]:
@@ -88,28 +112,41 @@ class Diagnosis:
         """The selected effects as a vehicle-config `effects` block."""
         return EffectsConfig.model_validate(effect_dict(self.selection.final))
 
+    def alternatives_json(self) -> list[dict[str, Any]]:
+        """Per selected effect, the candidates of its step that explain the held-out flights about as well."""
+        out = []
+        for alternatives in self.selection.alternatives:
+            for alt in alternatives:
+                name = alt.score.effect
+                out.append({
+                    "effect": name,
+                    "instead_of": alt.instead_of,
+                    "params": alt.score.fit.effect_params(name),
+                    "intervals": effect_intervals(self.candidate_intervals.get(f"step:{alt.instead_of}:{name}", {}),
+                                                  name),
+                    "holdout_improvement": alt.score.holdout_improvement,
+                    "holdout_dm_p": alt.pvalue,
+                    "separating_manoeuvre": separating_manoeuvre(alt.instead_of, name),
+                })
+        return out
+
     def to_json(self) -> dict[str, Any]:
         sel = self.selection
         return {
-            "selected": [{"effect": n, "params": sel.final.effect_params(n)} for n in sel.selected],
-            "candidates": [
-                {
-                    "effect": c.effect,
-                    "params": c.fit.effect_params(c.effect),
-                    "holdout_improvement": c.holdout_improvement,
-                    "fit_improvement": c.fit_improvement,
-                    "f_test_p": c.f_pvalue,
-                    "holdout_test_p": c.holdout_pvalue,
-                    "holdout_dm_p": c.dm_pvalue,
-                    "significant": c.significant,
-                }
-                for c in sorted(sel.alone, key=lambda c: -c.holdout_improvement)
-            ],
+            "selected": [{"effect": n, "params": sel.final.effect_params(n),
+                          "intervals": effect_intervals(self.intervals, n)} for n in sel.selected],
+            "candidates": [_candidate_json(c, self.candidate_intervals.get(c.effect, {}))
+                           for c in sorted(sel.alone, key=lambda c: -c.holdout_improvement)],
+            "alternatives": self.alternatives_json(),
+            "interval_method": METHOD,
+            "observability": self.observability,
             "gap": {
-                "fit": {"before": _rms(self.fit_before), "after": _rms(self.fit_after)},
-                "holdout": {"before": _rms(self.holdout_before), "after": _rms(self.holdout_after)},
+                "fit": {"before": _rms(self.fit_flights, self.fit_before), "after": _rms(self.fit_flights,
+                                                                                          self.fit_after)},
+                "holdout": {"before": _rms(self.holdout_flights, self.holdout_before),
+                            "after": _rms(self.holdout_flights, self.holdout_after)},
                 "noise_floor": self.noise_floor_m_s2,
-                "units": "RMS of the filtered acceleration residual [m/s^2]",
+                "units": "RMS of the filtered acceleration residual, robust-weighted [m/s^2]",
             },
             "prediction": self.prediction,
             "localization": self.localization,
@@ -118,22 +155,71 @@ class Diagnosis:
                  for c in step]
                 for step in sel.steps
             ],
+            "files": [file_record(f, "fit") for f in self.fit_flights]
+            + [file_record(f, "holdout") for f in self.holdout_flights],
             "unanalysed": [u.to_json() for u in self.unanalysed],
             "conclusion": self.conclusion(),
         }
 
     def conclusion(self) -> str:
         skipped = f" ({len(self.unanalysed)} log(s) not analysable, see unanalysed)" if self.unanalysed else ""
+        before, after = _rms(self.holdout_flights, self.holdout_before), _rms(self.holdout_flights, self.holdout_after)
+        unobservable = [e["effect"] for e in self.observability if e["status"] == "unobservable"]
+        tail = f"; unobservable in these flights: {', '.join(unobservable)} (see observability)" if unobservable else ""
         if not self.selected:
-            return "no significant unmodelled effect" + skipped
-        before, after = _rms(self.holdout_before), _rms(self.holdout_after)
-        return (
-            f"selected {', '.join(self.selected)}: held-out residual RMS {before:.3f} -> {after:.3f} m/s^2" + skipped
+            text = "no significant unmodelled effect"
+            if after > NOISE_FLOOR_MARGIN * self.noise_floor_m_s2:
+                text += (f", but the held-out residual ({after:.3f} m/s^2) stays {after / self.noise_floor_m_s2:.0f} x "
+                         "the noise floor: the fit flights do not explain the held-out flights")
+            return text + tail + skipped
+        found = ", ".join(f"{n} ({_interval_text(self.intervals, n)})" for n in self.selected)
+        ambiguous = "".join(
+            f"; these flights cannot separate {a.instead_of} from {a.score.effect} "
+            f"(held-out improvement {a.score.holdout_improvement:.2f}; to separate: "
+            f"{separating_manoeuvre(a.instead_of, a.score.effect)})"
+            for alternatives in self.selection.alternatives for a in alternatives
         )
+        return f"selected {found}: held-out residual RMS {before:.3f} -> {after:.3f} m/s^2{ambiguous}{tail}{skipped}"
 
     def with_vehicle(self, vehicle: VehicleConfig) -> VehicleConfig:
         """`vehicle` with the fitted effects (replacing its `effects` block)."""
         return vehicle.with_effects(self.effects_config())
+
+
+def _candidate_json(c: CandidateScore, intervals: dict[str, tuple[float, float]]) -> dict[str, Any]:
+    return {
+        "effect": c.effect,
+        "params": c.fit.effect_params(c.effect),
+        "intervals": effect_intervals(intervals, c.effect),
+        "holdout_improvement": c.holdout_improvement,
+        "fit_improvement": c.fit_improvement,
+        "f_test_p": c.f_pvalue,
+        "holdout_test_p": c.holdout_pvalue,
+        "holdout_dm_p": c.dm_pvalue,
+        "significant": c.significant,
+    }
+
+
+def _interval_text(intervals: dict[str, tuple[float, float]], effect: str) -> str:
+    prefix = f"{effect}."
+    return ", ".join(f"{key[len(prefix):]} {(low + high) / 2:.3g} [{low:.3g}, {high:.3g}]"
+                     for key, (low, high) in intervals.items() if key.startswith(prefix))
+
+
+def file_record(flight: FlightData, role: str) -> dict[str, Any]:
+    """Per analysed file: what was used, what was left out and why, what the checks found."""
+    used_s = float(flight.index.shape[0] * np.median(np.diff(flight.index)) * flight.dt) if flight.index.size > 1 else 0
+    return {
+        "source": flight.name,
+        "role": role,
+        "duration_s": float(flight.t[-1]),
+        "analysed_s": used_s,
+        "exclusions": [e.to_json() for e in flight.exclusions],
+        "warnings": list(flight.warnings),
+        "thrust_calibration": flight.meta.get("thrust_calibration"),
+        "reference_columns": list(flight.reference_columns),
+        **flight.checks,
+    }
 
 
 def effect_dict(fit: FitResult) -> dict[str, dict[str, float]]:
@@ -147,9 +233,22 @@ def effect_dict(fit: FitResult) -> dict[str, dict[str, float]]:
     return out
 
 
-def _rms(res: Sequence[np.ndarray]) -> float:
-    n = sum(r.shape[0] for r in res)
-    return float(np.sqrt(sum(np.sum(r**2) for r in res) / n)) if n else float("nan")
+def _rms(flights: Sequence[FlightData], res: Sequence[np.ndarray]) -> float:
+    """Robust-weighted RMS residual norm [m/s^2]."""
+    return float(np.sqrt(weighted_mse(flights, res))) if any(r.shape[0] for r in res) else float("nan")
+
+
+def calibration_unobservable(flights: Sequence[FlightData]) -> dict[str, str]:
+    """Effects a log's thrust calibration absorbs (sidecar `thrust_calibration.absorbs`), with the reason."""
+    out = {}
+    for flight in flights:
+        calibration = flight.meta.get("thrust_calibration") or {}
+        for name in calibration.get("absorbs", ()):
+            out[name] = (f"{flight.name}: the thrust is calibrated so that it carries the weight in this flight's own "
+                         f"steady hover ({calibration.get('description', calibration.get('method'))}), which absorbs "
+                         f"a {name.replace('_', ' ')}; calibrate against something independent of the flight (a bench "
+                         "thrust test, --hover-thrust) to observe it")
+    return out
 
 
 def diagnose(
@@ -181,11 +280,26 @@ def diagnose(
     hold = _prepare_all(holdout_groups, nominal, window_s, "holdout", skipped)
     if not fit or not hold:
         raise NoAnalysableFlightError([u for u in skipped if u.role == ("holdout" if fit else "fit")] or skipped)
-    selection = forward_select(fit, hold, alpha=alpha, candidates=candidates)
+    absorbed = calibration_unobservable([*fit, *hold])
+    selection = forward_select(fit, hold, alpha=alpha, candidates=candidates, unobservable=list(absorbed))
     nominal_params = selection.nominal.params
     final = selection.final.params
     fit_before, fit_after = residuals(fit, nominal_params), residuals(fit, final)
     hold_before, hold_after = residuals(hold, nominal_params), residuals(hold, final)
+    candidate_intervals = {c.effect: parameter_intervals(fit, c.fit) for c in selection.alone}
+    for alternatives in selection.alternatives:
+        for alt in alternatives:
+            key = f"step:{alt.instead_of}:{alt.score.effect}"
+            candidate_intervals[key] = parameter_intervals(fit, alt.score.fit)
+    unavailable = dict(absorbed)
+    for name in EFFECTS:
+        reason = not_applicable_reason(name, [*fit, *hold])
+        if reason is not None:
+            unavailable.setdefault(name, reason)
+    alternative_of = {a.score.effect: a.instead_of for alts in selection.alternatives for a in alts}
+    observable = observability(fit, hold, selection.final, candidates=max(len(selection.alone), 1), alpha=alpha,
+                               unavailable=unavailable, alternatives=alternative_of,
+                               absorbed_by_calibration=list(absorbed))
     prediction = {
         f"{h:g}s": {"before": prediction_rms(hold, nominal_params, h), "after": prediction_rms(hold, final, h)}
         for h in HORIZONS_S
@@ -203,6 +317,10 @@ def diagnose(
         prediction=prediction,
         noise_floor_m_s2=floor,
         unanalysed=tuple(skipped),
+        intervals=parameter_intervals(fit, selection.final),
+        candidate_intervals=candidate_intervals,
+        observability=observable,
+        unobservable=unavailable,
     )
 
 

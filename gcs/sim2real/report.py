@@ -79,13 +79,67 @@ def _prediction_plot(result: Diagnosis) -> str:
     return _png(fig)
 
 
+def _with_intervals(params: dict[str, float], intervals: dict[str, list[float]]) -> str:
+    """'k=1.42 [1.38, 1.46], ...' (HTML-escaped)."""
+    parts = []
+    for key, value in params.items():
+        low_high = intervals.get(key)
+        span = f" [{low_high[0]:.4g}, {low_high[1]:.4g}]" if low_high else ""
+        parts.append(f"{key}={value:.4g}{span}")
+    return html.escape(", ".join(parts))
+
+
+def _selected_section(doc: dict[str, Any]) -> str:
+    rows = "".join(
+        f"<tr><td>{html.escape(e['effect'])}</td><td>{_with_intervals(e['params'], e['intervals'])}</td></tr>"
+        for e in doc["selected"]
+    )
+    alternatives = "".join(
+        f"<tr><td>{html.escape(a['effect'])}</td><td>{html.escape(a['instead_of'])}</td>"
+        f"<td>{_with_intervals(a['params'], a['intervals'])}</td><td>{a['holdout_improvement']:.3f}</td>"
+        f"<td>{html.escape(a['separating_manoeuvre'])}</td></tr>"
+        for a in doc["alternatives"]
+    )
+    table = (f"<table border=1><tr><th>effect</th><th>parameters [{html.escape(doc['interval_method'])}]</th></tr>"
+             f"{rows}</table>") if rows else "<p>No effect selected.</p>"
+    if alternatives:
+        table += ("<h3>Alternatives: effects the held-out flights cannot tell from the selected ones</h3>"
+                  "<table border=1><tr><th>effect</th><th>instead of</th><th>parameters</th>"
+                  f"<th>held-out improvement</th><th>manoeuvre that separates them</th></tr>{alternatives}</table>")
+    return table
+
+
+def _observability_section(doc: dict[str, Any]) -> str:
+    rows = "".join(
+        f"<tr><td>{html.escape(o['effect'])}</td><td>{html.escape(o['status'])}</td>"
+        f"<td>{html.escape(', '.join(f'{k}={v:.3g}' for k, v in o.get('min_detectable', {}).items()))}</td>"
+        f"<td>{html.escape(', '.join(f'{k}={v:.3g}' for k, v in o['reference'].items()))}</td>"
+        f"<td>{html.escape(o['statement'])}</td></tr>"
+        for o in doc["observability"]
+    )
+    return ("<h2>Could these flights show it?</h2><table border=1><tr><th>effect</th><th>status</th>"
+            f"<th>smallest detectable</th><th>size that matters</th><th></th></tr>{rows}</table>")
+
+
+def _files_section(doc: dict[str, Any]) -> str:
+    items = []
+    for record in doc["files"]:
+        left_out = "".join(f"<li>{html.escape(e['rule'])}: {e['seconds']:.2f} s ({html.escape(e['reason'])})</li>"
+                           for e in record["exclusions"])
+        warnings = "".join(f"<li>warning: {html.escape(w)}</li>" for w in record["warnings"])
+        items.append(f"<li>{html.escape(record['role'])} {html.escape(record['source'])}: "
+                     f"{record['analysed_s']:.1f} of {record['duration_s']:.1f} s analysed"
+                     f"<ul>{left_out}{warnings}</ul></li>")
+    return f"<h2>Files: what was left out and why</h2><ul>{''.join(items)}</ul>"
+
+
 def write_report(path: Path, result: Diagnosis) -> Path:
     """Write the HTML report of `result` to `path`."""
     doc = result.to_json()
     rows = "".join(
         f"<tr><td>{html.escape(c['effect'])}</td><td>{c['holdout_improvement']:.3f}</td>"
         f"<td>{c['f_test_p']:.2g}</td><td>{c['holdout_test_p']:.2g}</td><td>{c['significant']}</td>"
-        f"<td>{html.escape(', '.join(f'{k}={v:.4g}' for k, v in c['params'].items()))}</td></tr>"
+        f"<td>{_with_intervals(c['params'], c['intervals'])}</td></tr>"
         for c in doc["candidates"]
     )
     where = "".join(f"<li>{html.escape(e['statement'])} (score {e['score']:.2f})</li>" for e in doc["localization"])
@@ -96,6 +150,7 @@ def write_report(path: Path, result: Diagnosis) -> Path:
     body = f"""<!doctype html><html><head><meta charset="utf-8"><title>gap diagnosis</title>
 <style>body{{font-family:sans-serif;max-width:1100px;margin:auto}} td,th{{padding:2px 8px}}</style></head><body>
 <h1>Sim-to-real gap diagnosis</h1><p><b>{html.escape(result.conclusion())}</b></p>
+<h2>Selected effects</h2>{_selected_section(doc)}
 <h2>How far it shrinks</h2><p>Residual RMS [m/s^2]: fit {gap['fit']['before']:.4f} -> {gap['fit']['after']:.4f};
 held-out {gap['holdout']['before']:.4f} -> {gap['holdout']['after']:.4f}; noise floor {gap['noise_floor']:.4f}.</p>
 <ul>{prediction}</ul>
@@ -103,7 +158,9 @@ held-out {gap['holdout']['before']:.4f} -> {gap['holdout']['after']:.4f}; noise 
 <h2>Which effect</h2><table border=1><tr><th>effect</th><th>held-out improvement</th><th>F-test p</th>
 <th>held-out test p</th><th>significant</th><th>params</th></tr>{rows}</table>
 <img src="data:image/png;base64,{_score_plot(result)}">
+{_observability_section(doc)}
 <h2>Predicted vs measured</h2><img src="data:image/png;base64,{_prediction_plot(result)}">
+{_files_section(doc)}
 {_unanalysed_section(doc["unanalysed"])}
 </body></html>"""
     path.parent.mkdir(parents=True, exist_ok=True)

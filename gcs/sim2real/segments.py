@@ -49,6 +49,9 @@ TRANSIENT_SPREADS = 4.0
 TRANSIENT_BAND_LIMITS = (0.5, 0.95)
 """The transient band (fraction of the flight level) is kept within these limits whatever the spread."""
 _FLIGHT_QUANTILE = 75.0
+SPAN_MERGE_GAP_S = 0.5
+"""Reported spans closer than this [s] are merged (the JSON lists where, not every sample)."""
+MAX_REPORTED_SPANS = 20
 
 
 @dataclass(frozen=True)
@@ -60,7 +63,8 @@ class Exclusion:
         reason: the rule in words, with its numbers.
         samples: how many samples of the (uniform) log it removes.
         seconds: their duration [s].
-        spans_s: (start, end) time spans [s from the log start].
+        spans_s: (start, end) time spans [s from the log start], spans closer than SPAN_MERGE_GAP_S merged,
+            at most MAX_REPORTED_SPANS.
     """
 
     rule: str
@@ -98,9 +102,15 @@ def spans(mask: np.ndarray) -> list[tuple[int, int]]:
 
 
 def exclusion(rule: str, reason: str, mask: np.ndarray, t: np.ndarray, dt: float) -> Exclusion:
-    """An `Exclusion` for the samples of `mask` (T,) on the time grid `t` [s]."""
-    runs = tuple((float(t[a]), float(t[b - 1] + dt)) for a, b in spans(mask))
-    return Exclusion(rule, reason, int(mask.sum()), float(mask.sum() * dt), runs)
+    """An `Exclusion` for the samples of `mask` (T,) on the time grid `t` [s]; spans merged and capped for reading."""
+    runs: list[tuple[float, float]] = []
+    for a, b in spans(mask):
+        start, end = float(t[a]), float(t[b - 1] + dt)
+        if runs and start - runs[-1][1] < SPAN_MERGE_GAP_S:
+            runs[-1] = (runs[-1][0], end)
+        else:
+            runs.append((start, end))
+    return Exclusion(rule, reason, int(mask.sum()), float(mask.sum() * dt), tuple(runs[:MAX_REPORTED_SPANS]))
 
 
 def flight_support_level(support: np.ndarray) -> tuple[float, float]:

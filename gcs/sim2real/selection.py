@@ -22,10 +22,12 @@ and its held-out improvement (the relative drop of the held-out mean squared res
 least `MIN_HOLDOUT_IMPROVEMENT`. The significant candidate with the largest held-out
 improvement joins the set; selection stops when none is significant.
 
-**Alternatives.** Other significant candidates of a step that the held-out flights cannot tell
-from the one chosen (the Diebold-Mariano test that the chosen one's held-out loss is lower gives
-p >= `ALTERNATIVE_LEVEL`) are its alternatives: effects that explain the held-out flights about
-as well. Flights that cannot separate two effects must say so, not pick one with false confidence.
+**Alternatives.** Other significant candidates of a step that explain the held-out flights about
+as well as the one chosen are its alternatives: the held-out flights cannot tell them apart (the
+Diebold-Mariano test that the chosen one's held-out loss is lower gives p >= `ALTERNATIVE_LEVEL`),
+or the difference does not matter (their held-out improvements differ by less than
+`MIN_HOLDOUT_IMPROVEMENT`, the size below which the selection calls no improvement relevant).
+Flights that cannot separate two effects must say so, not pick one with false confidence.
 
 All means of squared residuals are weighted by the robust weights (`FlightData.weight`).
 """
@@ -176,7 +178,7 @@ def diebold_mariano_pvalue(
     return float(norm.sf(total / np.sqrt(variance)))
 
 
-def _effective_samples(flights: Sequence[FlightData]) -> float:
+def effective_samples(flights: Sequence[FlightData]) -> float:
     """Scalar samples after decimating to one per filter window (3 axes per point)."""
     total = 0.0
     for f in flights:
@@ -208,11 +210,11 @@ def score_candidate(
     holdout_improvement = 1.0 - mse_new / mse_base if mse_base > 0 else 0.0
     fit_improvement = 1.0 - fit.rss / base.rss if base.rss > 0 else 0.0
     f_p = f_test_pvalue(
-        base.rss, fit.rss, EFFECTS[name].parameter_count, fit.parameter_count, _effective_samples(fit_flights)
+        base.rss, fit.rss, EFFECTS[name].parameter_count, fit.parameter_count, effective_samples(fit_flights)
     )
     dm_p = diebold_mariano_pvalue(base_holdout, new_holdout, _bandwidths(holdout_flights),
                                   [f.weight for f in holdout_flights])
-    holdout_p = holdout_lr_pvalue(mse_base, mse_new, EFFECTS[name].parameter_count, _effective_samples(holdout_flights))
+    holdout_p = holdout_lr_pvalue(mse_base, mse_new, EFFECTS[name].parameter_count, effective_samples(holdout_flights))
     significant = f_p < level and holdout_p < level and holdout_improvement >= MIN_HOLDOUT_IMPROVEMENT
     return CandidateScore(name, fit, holdout_improvement, fit_improvement, f_p, holdout_p, dm_p, significant,
                           new_holdout)
@@ -269,6 +271,7 @@ def _alternatives(
             continue
         p = diebold_mariano_pvalue(other.holdout_residuals, best.holdout_residuals, _bandwidths(holdout_flights),
                                    [f.weight for f in holdout_flights])
-        if p >= ALTERNATIVE_LEVEL:
+        equivalent = best.holdout_improvement - other.holdout_improvement < MIN_HOLDOUT_IMPROVEMENT
+        if p >= ALTERNATIVE_LEVEL or equivalent:
             out.append(Alternative(other, best.effect, p))
     return sorted(out, key=lambda a: -a.score.holdout_improvement)

@@ -47,9 +47,14 @@ def test_finds_the_effect_switched_on(flights, name):
     vehicle, logs = flights
     groups = logs[name]
     result = diagnose(groups[: len(FIT_PATTERNS)], groups[len(FIT_PATTERNS) :], vehicle=vehicle)
+    document = result.to_json()
     if name == "none":
         assert result.selected == ()
-        assert result.to_json()["conclusion"] == "no significant unmodelled effect"
+        assert document["conclusion"].startswith("no significant unmodelled effect;")  # nothing left unexplained
+        status = {entry["effect"]: entry["status"] for entry in document["observability"]}
+        # Steps and a 2 m/s circle would show each of these at the size that matters: absent, not unobservable.
+        assert {status[e] for e in ("rotor_drag", "thrust_scale", "latency", "motor_lag", "wind")} == {"absent"}
+        assert status["downwash"] == status["ground_effect"] == "unobservable"  # one agent, never below 0.5 m
         return
     assert result.selected[0] == name
     truth = CASES[name][name]
