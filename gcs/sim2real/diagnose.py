@@ -26,7 +26,7 @@ from gcs.sim2real.localize import localize
 from gcs.sim2real.observability import observability, separating_manoeuvre
 from gcs.sim2real.predict import HORIZONS_S, prediction_rms
 from gcs.sim2real.selection import DEFAULT_ALPHA, CandidateScore, Selection, forward_select, not_applicable_reason
-from gcs.sim2real.uncertainty import METHOD, effect_intervals, parameter_intervals
+from gcs.sim2real.uncertainty import METHOD, effect_intervals, holdout_consistency, parameter_intervals
 from gcs.vehicle import EffectsConfig, VehicleConfig
 
 
@@ -82,6 +82,7 @@ class Diagnosis:
         candidate_intervals: per alone candidate, its parameters' intervals.
         observability: per effect, whether these flights could show it (`observability.observability`).
         unobservable: effects the signals cannot carry at all, with the reason (calibration, no low flight ...).
+        consistency: the selected effects refitted on the held-out flights (`uncertainty.holdout_consistency`).
     """
 
     selection: Selection
@@ -99,6 +100,7 @@ class Diagnosis:
     candidate_intervals: dict[str, dict[str, tuple[float, float]]] = field(default_factory=dict)
     observability: list[dict[str, Any]] = field(default_factory=list)
     unobservable: dict[str, str] = field(default_factory=dict)
+    consistency: dict[str, Any] | None = None
 
     @property
     def selected(self) -> tuple[str, ...]:
@@ -125,6 +127,7 @@ class Diagnosis:
                     "intervals": effect_intervals(self.candidate_intervals.get(f"step:{alt.instead_of}:{name}", {}),
                                                   name),
                     "holdout_improvement": alt.score.holdout_improvement,
+                    "fit_improvement": alt.score.fit_improvement,
                     "holdout_dm_p": alt.pvalue,
                     "separating_manoeuvre": separating_manoeuvre(alt.instead_of, name),
                 })
@@ -139,6 +142,7 @@ class Diagnosis:
                            for c in sorted(sel.alone, key=lambda c: -c.holdout_improvement)],
             "alternatives": self.alternatives_json(),
             "interval_method": METHOD,
+            "holdout_consistency": self.consistency,
             "observability": self.observability,
             "gap": {
                 "fit": {"before": _rms(self.fit_flights, self.fit_before), "after": _rms(self.fit_flights,
@@ -175,11 +179,15 @@ class Diagnosis:
         found = ", ".join(f"{n} ({_interval_text(self.intervals, n)})" for n in self.selected)
         ambiguous = "".join(
             f"; these flights cannot separate {a.instead_of} from {a.score.effect} "
-            f"(held-out improvement {a.score.holdout_improvement:.2f}; to separate: "
-            f"{separating_manoeuvre(a.instead_of, a.score.effect)})"
+            f"(held-out improvement {a.score.holdout_improvement:.2f}"
+            + (f", and the fit flights favour {a.score.effect}: fit improvement {a.score.fit_improvement:.3f} against "
+               f"{a.chosen_fit_improvement:.3f}" if a.score.fit_improvement > a.chosen_fit_improvement else "")
+            + f"; to separate: {separating_manoeuvre(a.instead_of, a.score.effect)})"
             for alternatives in self.selection.alternatives for a in alternatives
         )
-        return f"selected {found}: held-out residual RMS {before:.3f} -> {after:.3f} m/s^2{ambiguous}{tail}{skipped}"
+        differ = f"; {self.consistency['statement']}" if self.consistency and not self.consistency["consistent"] else ""
+        return (f"selected {found}: held-out residual RMS {before:.3f} -> {after:.3f} m/s^2{ambiguous}{differ}{tail}"
+                f"{skipped}")
 
     def with_vehicle(self, vehicle: VehicleConfig) -> VehicleConfig:
         """`vehicle` with the fitted effects (replacing its `effects` block)."""
@@ -286,20 +294,7 @@ def diagnose(
     final = selection.final.params
     fit_before, fit_after = residuals(fit, nominal_params), residuals(fit, final)
     hold_before, hold_after = residuals(hold, nominal_params), residuals(hold, final)
-    candidate_intervals = {c.effect: parameter_intervals(fit, c.fit) for c in selection.alone}
-    for alternatives in selection.alternatives:
-        for alt in alternatives:
-            key = f"step:{alt.instead_of}:{alt.score.effect}"
-            candidate_intervals[key] = parameter_intervals(fit, alt.score.fit)
-    unavailable = dict(absorbed)
-    for name in EFFECTS:
-        reason = not_applicable_reason(name, [*fit, *hold])
-        if reason is not None:
-            unavailable.setdefault(name, reason)
-    alternative_of = {a.score.effect: a.instead_of for alts in selection.alternatives for a in alts}
-    observable = observability(fit, hold, selection.final, candidates=max(len(selection.alone), 1), alpha=alpha,
-                               unavailable=unavailable, alternatives=alternative_of,
-                               absorbed_by_calibration=list(absorbed))
+    intervals, candidate_intervals, observable, unavailable = _assess(selection, fit, hold, alpha, absorbed)
     prediction = {
         f"{h:g}s": {"before": prediction_rms(hold, nominal_params, h), "after": prediction_rms(hold, final, h)}
         for h in HORIZONS_S
@@ -317,11 +312,34 @@ def diagnose(
         prediction=prediction,
         noise_floor_m_s2=floor,
         unanalysed=tuple(skipped),
-        intervals=parameter_intervals(fit, selection.final),
+        intervals=intervals,
         candidate_intervals=candidate_intervals,
         observability=observable,
         unobservable=unavailable,
+        consistency=holdout_consistency(fit, hold, selection.final, intervals),
     )
+
+
+def _assess(
+    selection: Selection, fit: Sequence[FlightData], hold: Sequence[FlightData], alpha: float,
+    absorbed: dict[str, str],
+) -> tuple[dict[str, tuple[float, float]], dict[str, dict[str, tuple[float, float]]], list[dict[str, Any]],
+           dict[str, str]]:
+    """Intervals of the selected and of every reported candidate, observability, and what cannot show at all."""
+    candidate_intervals = {c.effect: parameter_intervals(fit, c.fit) for c in selection.alone}
+    for alternatives in selection.alternatives:
+        for alt in alternatives:
+            candidate_intervals[f"step:{alt.instead_of}:{alt.score.effect}"] = parameter_intervals(fit, alt.score.fit)
+    unavailable = dict(absorbed)
+    for name in EFFECTS:
+        reason = not_applicable_reason(name, [*fit, *hold])
+        if reason is not None:
+            unavailable.setdefault(name, reason)
+    alternative_of = {a.score.effect: a.instead_of for alts in selection.alternatives for a in alts}
+    observable = observability(fit, hold, selection.final, candidates=max(len(selection.alone), 1), alpha=alpha,
+                               unavailable=unavailable, alternatives=alternative_of,
+                               absorbed_by_calibration=list(absorbed))
+    return parameter_intervals(fit, selection.final), candidate_intervals, observable, unavailable
 
 
 def _prepare_all(

@@ -39,6 +39,9 @@ from gcs.sim2real.uncertainty import linearise
 
 POWER = 0.8
 """Probability with which an effect of the minimum detectable size would pass each test."""
+HOLDOUT_MISMATCH_RATIO = 3.0
+"""A held-out residual RMS this many times the fit flights' means the held-out flights are unlike the fit flights:
+the held-out tests then limit what can be confirmed, and the statements say so."""
 
 
 @dataclass(frozen=True)
@@ -180,6 +183,11 @@ def observability(
     if final.effects:
         jacobian = linearise(fit_flights, final).jacobian
         projector = (jacobian, np.linalg.pinv(jacobian))
+    mismatch = ""
+    ratio = math.sqrt((rss_hold / max(n_hold, 1.0)) / max(rss_fit / max(n_fit, 1.0), 1e-30))
+    if ratio > HOLDOUT_MISMATCH_RATIO:
+        mismatch = (f" (limited by the held-out flights: their residual is {ratio:.0f} x the fit flights', they are "
+                    "unlike the fit flights, so no effect can be confirmed on them)")
     needed_fit = lam / max(n_fit - final.parameter_count - 1, 1.0)
     needed_hold = max(lam / max(n_hold, 1.0), MIN_HOLDOUT_IMPROVEMENT / (1.0 - MIN_HOLDOUT_IMPROVEMENT))
     out = []
@@ -222,7 +230,7 @@ def observability(
             continue
         out.append({**entry, "status": "unobservable", "manoeuvre": probe.manoeuvre,
                     "needed_excitation": _needed(name, value, factor),
-                    "statement": _unobservable_statement(name, probe, minimum, value, factor)})
+                    "statement": _unobservable_statement(name, probe, minimum, value, factor) + mismatch})
     return out
 
 

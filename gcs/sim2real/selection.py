@@ -93,11 +93,14 @@ class Alternative:
         score: the candidate on the same base as the chosen effect.
         instead_of: the chosen effect.
         pvalue: Diebold-Mariano p-value that the chosen effect's held-out loss is lower.
+        chosen_fit_improvement: the chosen effect's improvement on the fit flights (the fit flights may
+            favour the alternative).
     """
 
     score: CandidateScore
     instead_of: str
     pvalue: float
+    chosen_fit_improvement: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -271,7 +274,7 @@ def _alternatives(
             continue
         p = diebold_mariano_pvalue(other.holdout_residuals, best.holdout_residuals, _bandwidths(holdout_flights),
                                    [f.weight for f in holdout_flights])
-        equivalent = best.holdout_improvement - other.holdout_improvement < MIN_HOLDOUT_IMPROVEMENT
+        equivalent = abs(best.holdout_improvement - other.holdout_improvement) < MIN_HOLDOUT_IMPROVEMENT
         if p >= ALTERNATIVE_LEVEL or equivalent:
-            out.append(Alternative(other, best.effect, p))
+            out.append(Alternative(other, best.effect, p, best.fit_improvement))
     return sorted(out, key=lambda a: -a.score.holdout_improvement)

@@ -3,15 +3,17 @@
 A flight is a reference pattern flown by a controller (RPT by default) at `control_rate_hz`
 on the `Simulator` at 500 Hz, logged like a mocap setup: positions with white noise
 (`position_noise_m`, 1 mm by default), attitude with small rotation noise, the commanded
-collective thrust and the position-controller references (sp_* columns). The random
-generator is injected; nothing here reads a clock.
+collective thrust and the position-controller references (sp_* columns). A job with
+`takeoff_landing` starts and ends on the ground with the motors at idle and the take-off and
+landing kept in the log (`TakeoffLanding`). The random generator is injected; nothing here
+reads a clock.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -22,7 +24,7 @@ from gcs.control.registry import load_controller_config, make_controller
 from gcs.flightlog import FlightLog
 from gcs.geometry import quat_multiply, quat_normalize
 from gcs.sim_agents import Simulator
-from gcs.types import QuadState, TrajectorySample
+from gcs.types import GRAVITY_M_S2, QuadState, TrajectorySample
 from gcs.vehicle import EffectsConfig, VehicleConfig
 
 PATTERNS = ("hover", "steps", "circle_slow", "circle_medium", "circle_fast", "lemniscate", "ground", "stacked")
@@ -60,6 +62,67 @@ class Waypoints(Reference):
             yaw_rate=np.zeros(t.shape),
             jerk=d3 * delta,
         )
+
+
+@dataclass(frozen=True, eq=False)
+class TakeoffLanding(Reference):
+    """`inner` flown between a take-off from the ground and a landing back onto it (both kept in the log).
+
+    Timeline [s]: on the ground with the motors at idle for `ground_s` (`idle`), a min-jerk climb
+    from the ground below the inner start to that start over `climb_s`, `inner` for `pattern_s`, a
+    min-jerk descent to `sink_m` below the ground over `climb_s` (the vehicle touches down and the
+    controller pushes it down), then the motors at idle again for `ground_s`.
+    """
+
+    inner: Reference
+    pattern_s: float
+    ground_s: float = 1.5
+    climb_s: float = 3.0
+    sink_m: float = 0.1
+
+    @property
+    def duration_s(self) -> float:
+        return 2.0 * (self.ground_s + self.climb_s) + self.pattern_s
+
+    def idle(self, t_s: float) -> bool:
+        """Whether the motors are at idle (on the ground before take-off or after landing) at `t_s`."""
+        return t_s < self.ground_s or t_s > self.duration_s - self.ground_s
+
+    def _sample(self, t: np.ndarray) -> TrajectorySample:
+        start = np.asarray(self.inner.sample(0.0).position, dtype=float)
+        end = np.asarray(self.inner.sample(self.pattern_s).position, dtype=float)
+        climb = Waypoints(np.stack([start * np.array([1.0, 1.0, 0.0]), start]), hold_s=self.ground_s,
+                          move_s=self.climb_s)
+        sink = end * np.array([1.0, 1.0, 0.0]) - np.array([0.0, 0.0, self.sink_m])
+        descent = Waypoints(np.stack([end, sink]), hold_s=0.0, move_s=self.climb_s)
+        begin = self.ground_s + self.climb_s
+        finish = begin + self.pattern_s
+        pieces = (
+            climb.sample(np.clip(t, 0.0, begin - 1e-9)),
+            self.inner.sample(np.clip(t - begin, 0.0, self.pattern_s)),
+            descent.sample(np.clip(t - finish, 0.0, self.climb_s - 1e-9)),
+        )
+        landed = t >= finish + self.climb_s
+        phase = np.where(t < begin, 0, np.where(t < finish, 1, 2))
+
+        def pick(name: str) -> np.ndarray:
+            values = [np.asarray(getattr(piece, name), dtype=float) for piece in pieces]
+            vector = values[0].ndim > t.ndim
+            select = phase[..., None] if vector else phase
+            out = np.choose(np.broadcast_to(select, values[0].shape), values)
+            if name == "position":
+                return np.where(landed[..., None], sink, out)
+            return np.where((landed[..., None] if vector else landed), 0.0, out) if name != "yaw" else out
+
+        return TrajectorySample(position=pick("position"), velocity=pick("velocity"),
+                                acceleration=pick("acceleration"), yaw=pick("yaw"), yaw_rate=pick("yaw_rate"),
+                                jerk=pick("jerk"))
+
+
+IDLE_THRUST_FRACTION = 0.1
+"""Thrust command while the motors idle on the ground, as a fraction of the weight."""
+GROUND_S = 1.5
+CLIMB_S = 3.0
 
 
 VALIDATION_RPT_EPS = 0.35
@@ -104,11 +167,13 @@ def pattern_references(pattern: str, rng: np.random.Generator) -> list[Reference
 
 @dataclass(frozen=True)
 class FlightJob:
-    """One flight to simulate: a pattern, the effects switched on (None: nominal) and an id."""
+    """One flight to simulate: a pattern, the effects switched on (None: nominal), an id, and whether the log
+    starts and ends on the ground with take-off and landing kept in (`TakeoffLanding`)."""
 
     pattern: str
     effects: EffectsConfig | None = None
     flight_id: str = "flight"
+    takeoff_landing: bool = False
 
 
 _BATCH_SPACING_M = 200.0
@@ -133,6 +198,9 @@ def fly(
     owner: list[int] = []
     for j, job in enumerate(jobs):
         for reference in pattern_references(job.pattern, rng):
+            if job.takeoff_landing:
+                reference = TakeoffLanding(reference, pattern_s=duration_s - 2.0 * (GROUND_S + CLIMB_S),
+                                           ground_s=GROUND_S, climb_s=CLIMB_S)
             references.append(reference)
             configs.append(vehicle.with_effects(job.effects or EffectsConfig()))
             owner.append(j)
@@ -162,6 +230,10 @@ def fly(
             jerk=np.stack([s.jerk for s in samples]),
         )
         command = control.compute(sim.state, target, dt)
+        idle = np.array([isinstance(r, TakeoffLanding) and r.idle(k * dt) for r in references])
+        if idle.any():
+            command = replace(command, thrust=np.where(idle, IDLE_THRUST_FRACTION * vehicle.mass_kg * GRAVITY_M_S2,
+                                                       command.thrust))
         columns["p"][k] = sim.state.position - offset
         columns["q"][k] = sim.state.quaternion
         columns["T"][k, :, 0] = command.thrust

@@ -35,7 +35,7 @@ from gcs.sim2real.effects import (
     static_columns,
     thrust_direction_acceleration,
 )
-from gcs.sim2real.fit import FitResult, residuals
+from gcs.sim2real.fit import FitResult, fit_effects, residuals
 from gcs.sim2real.selection import effective_samples
 
 CONFIDENCE = 0.95
@@ -150,3 +150,35 @@ def effect_intervals(intervals: dict[str, tuple[float, float]], effect: str) -> 
     """The intervals of one effect's parameters, keyed by parameter name (the JSON form)."""
     prefix = f"{effect}."
     return {key[len(prefix):]: [low, high] for key, (low, high) in intervals.items() if key.startswith(prefix)}
+
+
+def holdout_consistency(
+    fit_flights: Sequence[FlightData], holdout_flights: Sequence[FlightData], final: FitResult,
+    fit_intervals: dict[str, tuple[float, float]],
+) -> dict[str, object] | None:
+    """The selected effects refitted on the held-out flights alone, against the fit flights' intervals.
+
+    Flights of one vehicle can need different parameters (another battery, payload or mass setting):
+    then no single set of parameters explains both, and the result must say so. None when nothing
+    was selected.
+    """
+    if not final.effects:
+        return None
+    refit = fit_effects(holdout_flights, final.effects)
+    intervals = parameter_intervals(holdout_flights, refit)
+    differing = [key for key, (low, high) in intervals.items()
+                 if key in fit_intervals and (high < fit_intervals[key][0] or low > fit_intervals[key][1])]
+    statement = "the held-out flights alone give parameters within the fit flights' intervals"
+    if differing:
+        parts = ", ".join(f"{key} {refit.params[key]:.3g} [{intervals[key][0]:.3g}, {intervals[key][1]:.3g}] against "
+                          f"{final.params[key]:.3g} [{fit_intervals[key][0]:.3g}, {fit_intervals[key][1]:.3g}]"
+                          for key in differing)
+        statement = (f"the held-out flights need other parameters ({parts}): the flights differ (battery, payload, "
+                     "mass setting?), so no one set of parameters explains both")
+    return {
+        "params": {key: refit.params[key] for key in intervals},
+        "intervals": {key: list(value) for key, value in intervals.items()},
+        "consistent": not differing,
+        "differing": differing,
+        "statement": statement,
+    }
