@@ -24,15 +24,13 @@ import json
 import os
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from gcs.flightlog import FlightLog, FlightLogError, read_flight_log
 from gcs.sim2real.diagnose import Diagnosis, NoAnalysableFlightError, diagnose
-from gcs.sim2real.inputs import load_analysable
+from gcs.sim2real.inputs import load_analysable, split_halves
 
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 CRAZYFLIE_PAIRS = [("log09", "log24"), ("log24", "log09"), ("log160", "log178"), ("log178", "log160"),
@@ -53,21 +51,6 @@ class FileSet:
     expected: str
     check: Callable[[dict[str, Any]], str]
     unanalysed: tuple = ()
-
-
-def halves(log: FlightLog) -> tuple[FlightLog, FlightLog]:
-    """The first and the second half of a log in time, as two logs."""
-    middle = int(np.searchsorted(log.t, 0.5 * (log.t[0] + log.t[-1])))
-
-    def part(sl: slice, label: str) -> FlightLog:
-        def take(values: np.ndarray | None) -> np.ndarray | None:
-            return None if values is None else values[sl]
-
-        return replace(log, t=log.t[sl], position=log.position[sl], quaternion=log.quaternion[sl],
-                       thrust=log.thrust[sl], velocity=take(log.velocity), body_rates=take(log.body_rates),
-                       reference=take(log.reference), source=f"{log.source}[{label}]")
-
-    return part(slice(0, middle), "first half"), part(slice(middle, None), "second half")
 
 
 def thrust_scale_check(truth_k: float) -> Callable[[dict[str, Any]], str]:
@@ -141,7 +124,7 @@ def crazyflie_sets() -> list[FileSet]:
         out.append(FileSet(f"crazyflie {fit} -> {hold}", [logs[fit]], [logs[hold]],
                            f"{text}; held-out flight k {held_k:.3f}", check))
     for name, log in logs.items():
-        first, second = halves(log)
+        first, second = split_halves(log)
         text, check = expectation(name)
         out.append(FileSet(f"crazyflie {name} 1st half -> 2nd half", [first], [second], text, check))
     return out

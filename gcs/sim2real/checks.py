@@ -12,7 +12,8 @@ clearly better: it leaves at most `CLEARLY_BETTER_RSS_RATIO` of the residual sum
 the documented reading *and* explains at least `MIN_EXPLAINED_SHARE` of the measured
 acceleration's variation (a reading that "wins" by explaining nothing, in gusts that the
 vehicle rejects by tilting, is no evidence). A reading that is better but not clearly so is a
-warning; the analysis goes on with the documented one.
+warning (when it leaves less than `NOTEWORTHY_RSS_RATIO` of the residual); the analysis goes on
+with the documented one.
 
 **Robust weights.** Under the chosen reading, the saturated fit is repeated with Huber weights
 (iteratively reweighted least squares): a point whose residual norm exceeds the 95 % radius of a
@@ -34,7 +35,7 @@ from scipy.stats import chi2
 from gcs.flightlog import FlightLogError
 from gcs.geometry import quat_conjugate, quat_normalize, quat_to_rotation
 from gcs.mavlink_link.frames import quat_ned_frd_to_enu_flu
-from gcs.sim2real.data import FlightData
+from gcs.sim2real.data import THRUST_RATIO_CERTAIN_ERROR, FlightData
 from gcs.sim2real.effects import (
     EFFECTS,
     dynamic_columns,
@@ -57,6 +58,8 @@ CLEARLY_BETTER_RSS_RATIO = 0.5
 """Refuse only when another reading leaves at most this share of the documented reading's residual..."""
 MIN_EXPLAINED_SHARE = 0.5
 """...and explains at least this share of the measured acceleration's variation."""
+NOTEWORTHY_RSS_RATIO = 0.9
+"""Another reading that leaves less than this share of the documented reading's residual is worth a warning."""
 HUBER_RADIUS = math.sqrt(float(chi2.ppf(0.95, 3)))
 """Huber threshold in robust standard deviations per axis: the 95 % radius of a 3-D Gaussian."""
 _CHI2_3_MEDIAN = float(chi2.ppf(0.5, 3))
@@ -87,8 +90,9 @@ class SaturatedFit:
 def saturated_fit(flight: FlightData, weight: np.ndarray | None = None) -> SaturatedFit:
     """Fit the nominal model plus every library effect at once (searched ones through `PROBES`) to one flight.
 
-    Thrust scale is kept non-negative (a thrust cannot pull down), so a reading that turns the
-    vehicle upside down cannot be "explained" by a negative thrust.
+    Thrust scale is kept at or above 1 / THRUST_RATIO_CERTAIN_ERROR (no thrust model is off by more),
+    so a reading that turns the vehicle upside down cannot be "explained" by a negative thrust, nor
+    any motion by switching the thrust off and holding the vehicle up with a constant force.
     """
     w = np.ones(flight.index.shape[0]) if weight is None else weight
     u = thrust_direction_acceleration(flight, {})
@@ -102,7 +106,7 @@ def saturated_fit(flight: FlightData, weight: np.ndarray | None = None) -> Satur
         if columns is None:
             columns = dynamic_columns(flight, name, u, DOWNWASH_PROBE if name == "downwash" else {})
         blocks.append(flight.filtered(np.ascontiguousarray(columns)))
-        lower.extend([-1.0] if name == "thrust_scale" else effect.lower_bounds)
+        lower.extend([1.0 / THRUST_RATIO_CERTAIN_ERROR - 1.0] if name == "thrust_scale" else effect.lower_bounds)
     nominal = model_acceleration(flight, {})
     low_flight = bool(np.min(flight.height[flight.index]) < _LOW_FLIGHT_M)
     for name, probe in PROBES.items():
@@ -157,7 +161,7 @@ def check_flight(flight: FlightData) -> FlightData:
             f"the library fitted, {100 * best.explained_share:.0f}% of the acceleration explained against "
             f"{100 * documented.explained_share:.0f}%; write the quaternion scalar-first, body(FLU)->world(ENU)"
         )
-    if best.rss < documented.rss:
+    if best.rss < NOTEWORTHY_RSS_RATIO * documented.rss:
         warnings.append(
             f"columns 'qw,qx,qy,qz' read as {name} explain the motion slightly better (residual {_rms(best):.3f} "
             f"against {_rms(documented):.3f} m/s^2), not clearly enough to overrule the documented convention"

@@ -25,7 +25,14 @@ from gcs.sim2real.fit import FitResult, residuals, weighted_mse
 from gcs.sim2real.localize import localize
 from gcs.sim2real.observability import observability, separating_manoeuvre
 from gcs.sim2real.predict import HORIZONS_S, prediction_rms
-from gcs.sim2real.selection import DEFAULT_ALPHA, CandidateScore, Selection, forward_select, not_applicable_reason
+from gcs.sim2real.selection import (
+    DEFAULT_ALPHA,
+    Alternative,
+    CandidateScore,
+    Selection,
+    forward_select,
+    not_applicable_reason,
+)
 from gcs.sim2real.uncertainty import METHOD, effect_intervals, holdout_consistency, parameter_intervals
 from gcs.vehicle import EffectsConfig, VehicleConfig
 
@@ -177,14 +184,7 @@ class Diagnosis:
                          "the noise floor: the fit flights do not explain the held-out flights")
             return text + tail + skipped
         found = ", ".join(f"{n} ({_interval_text(self.intervals, n)})" for n in self.selected)
-        ambiguous = "".join(
-            f"; these flights cannot separate {a.instead_of} from {a.score.effect} "
-            f"(held-out improvement {a.score.holdout_improvement:.2f}"
-            + (f", and the fit flights favour {a.score.effect}: fit improvement {a.score.fit_improvement:.3f} against "
-               f"{a.chosen_fit_improvement:.3f}" if a.score.fit_improvement > a.chosen_fit_improvement else "")
-            + f"; to separate: {separating_manoeuvre(a.instead_of, a.score.effect)})"
-            for alternatives in self.selection.alternatives for a in alternatives
-        )
+        ambiguous = "".join(_ambiguity(a) for alternatives in self.selection.alternatives for a in alternatives)
         differ = f"; {self.consistency['statement']}" if self.consistency and not self.consistency["consistent"] else ""
         return (f"selected {found}: held-out residual RMS {before:.3f} -> {after:.3f} m/s^2{ambiguous}{differ}{tail}"
                 f"{skipped}")
@@ -192,6 +192,16 @@ class Diagnosis:
     def with_vehicle(self, vehicle: VehicleConfig) -> VehicleConfig:
         """`vehicle` with the fitted effects (replacing its `effects` block)."""
         return vehicle.with_effects(self.effects_config())
+
+
+def _ambiguity(alt: Alternative) -> str:
+    """The conclusion's sentence for an alternative."""
+    favoured = round(alt.score.fit_improvement, 3) > round(alt.chosen_fit_improvement, 3)
+    fit_note = (f", and the fit flights favour {alt.score.effect}: fit improvement {alt.score.fit_improvement:.3f} "
+                f"against {alt.chosen_fit_improvement:.3f}") if favoured else ""
+    return (f"; these flights cannot separate {alt.instead_of} from {alt.score.effect} (held-out improvement "
+            f"{alt.score.holdout_improvement:.3f}{fit_note}; to separate: "
+            f"{separating_manoeuvre(alt.instead_of, alt.score.effect)})")
 
 
 def _candidate_json(c: CandidateScore, intervals: dict[str, tuple[float, float]]) -> dict[str, Any]:

@@ -13,6 +13,8 @@ from collections.abc import Sequence
 from dataclasses import replace
 from pathlib import Path
 
+import numpy as np
+
 from gcs.flightlog import FlightLog, FlightLogError, UnanalysableFlightError, read_flight_log
 from gcs.sim2real.diagnose import Unanalysed
 
@@ -80,3 +82,18 @@ def group_flights(logs: Sequence[FlightLog]) -> list[list[FlightLog]]:
         else:
             groups.setdefault(str(key), []).append(log)
     return [*groups.values(), *singles]
+
+
+def split_halves(log: FlightLog) -> tuple[FlightLog, FlightLog]:
+    """The first and the second half of a log in time, as two logs (one flight as its own fit and held-out data)."""
+    middle = int(np.searchsorted(log.t, 0.5 * (log.t[0] + log.t[-1])))
+
+    def part(rows: slice, label: str) -> FlightLog:
+        def take(values: np.ndarray | None) -> np.ndarray | None:
+            return None if values is None else values[rows]
+
+        return replace(log, t=log.t[rows], position=log.position[rows], quaternion=log.quaternion[rows],
+                       thrust=log.thrust[rows], velocity=take(log.velocity), body_rates=take(log.body_rates),
+                       reference=take(log.reference), source=f"{log.source}[{label}]")
+
+    return part(slice(0, middle), "first half"), part(slice(middle, None), "second half")

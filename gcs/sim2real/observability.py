@@ -39,6 +39,8 @@ from gcs.sim2real.uncertainty import linearise
 
 POWER = 0.8
 """Probability with which an effect of the minimum detectable size would pass each test."""
+MAX_REPORTED_FACTOR = 10.0
+"""Beyond this many times the reference size the smallest detectable size is not worth a number."""
 HOLDOUT_MISMATCH_RATIO = 3.0
 """A held-out residual RMS this many times the fit flights' means the held-out flights are unlike the fit flights:
 the held-out tests then limit what can be confirmed, and the statements say so."""
@@ -210,7 +212,7 @@ def observability(
         unprojected = _size_factor(e_whole, e_hold, rss_fit, rss_hold, needed_fit, needed_hold, probe.exponent)
         minimum = {key: _scaled(key, value_, factor) for key, value_ in probe.reference.items()
                    if key.split(".", 1)[1] in _size_keys(name)}
-        entry["min_detectable"] = _short(name, minimum)
+        entry["min_detectable"] = _short(name, minimum) if factor <= MAX_REPORTED_FACTOR else None
         if name in alternatives:
             out.append({**entry, "status": "alternative", "statement": (
                 f"{name}: explains the held-out flights about as well as {alternatives[name]}; these flights "
@@ -279,8 +281,10 @@ def _unobservable_statement(name: str, probe: Probe, minimum: dict[str, float], 
     label, unit, _ = probe.excitation
     needed = _needed(name, value, factor)
     more = f"; it needs {label} of about {needed:.3g} {unit} (these flights: {value:.3g})" if needed is not None else ""
-    return (f"{name}: unobservable at the size that matters: these flights reveal only {_describe(minimum)} or more "
-            f"(reference {_describe(probe.reference, _size_keys(name))}); to reveal it: {probe.manoeuvre}{more}")
+    reveal = (f"only {_describe(minimum)} or more" if factor <= MAX_REPORTED_FACTOR
+              else f"nothing below {MAX_REPORTED_FACTOR:g} x that size")
+    return (f"{name}: unobservable at the size that matters ({_describe(probe.reference, _size_keys(name))}): these "
+            f"flights reveal {reveal}; to reveal it: {probe.manoeuvre}{more}")
 
 
 SEPARATING_MANOEUVRES: dict[frozenset[str], str] = {
