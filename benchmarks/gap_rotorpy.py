@@ -8,13 +8,23 @@ Null flights set k_d = k_z = c_D = k_h = 0 and tau_m = 1 ms. The tool gets no ve
 its nominal model is a = R e3 T/m - g e3 with the mass of the sidecar. Changing a parameter in
 both the vehicle and the controller would cancel out, so only the vehicle's parameters change.
 
-    .venv/bin/python benchmarks/gap_rotorpy.py [--per-effect 5] [--nulls 5]
+Then the cases real flights bring (issue 14), `--extra` draws each: a steady wind leaning the
+vehicle 15-30 deg (a constant horizontal force of 3-6 m/s^2 added to rotorpy's weight vector),
+strong rotor drag (d 1-1.5 1/s), and flights with rotorpy's ground contact on that start on the
+ground with the motors idling, take off, fly, land and idle again, all kept in the logs
+(`gcs.sim2real.synthetic.TakeoffLanding`, rotor drag switched on).
+
+The defaults (3 draws per effect, 3 null flights, 15 s, 2 extra draws) are the figures of
+docs/sim2real.md §7.
+
+    .venv/bin/python benchmarks/gap_rotorpy.py [--per-effect 3] [--nulls 3] [--duration 15] [--extra 2]
 """
 
 from __future__ import annotations
 
 import argparse
 import copy
+import os
 import time
 from collections import Counter
 
@@ -23,13 +33,15 @@ from rotorpy.controllers.quadrotor_control import SE3Control
 from rotorpy.vehicles.crazyflie_params import quad_params as crazyflie
 from rotorpy.vehicles.multirotor import Multirotor
 
-from gcs.flightlog import FlightLog
+from gcs.flightlog import FlightLog, FlightLogError
 from gcs.sim2real.diagnose import diagnose
-from gcs.sim2real.synthetic import pattern_references
+from gcs.sim2real.synthetic import CLIMB_S, GROUND_S, IDLE_THRUST_FRACTION, TakeoffLanding, pattern_references
 
 DT = 0.01
 FIT = ("steps", "circle_medium")
 HOLDOUT = ("lemniscate", "steps")
+TAKEOFF_LANDING_S = 24.0
+"""Flights with take-off and landing kept are longer: 9 s of them are on the ground, climbing or descending."""
 
 
 def base_params() -> dict:
@@ -59,15 +71,36 @@ def with_effect(name: str, rng: np.random.Generator) -> tuple[dict, dict[str, fl
     return params, {}
 
 
-def fly_rotorpy(vehicle_params: dict, pattern: str, duration_s: float, rng: np.random.Generator) -> FlightLog:
+def strong_effect(kind: str, rng: np.random.Generator) -> tuple[dict, dict[str, float], np.ndarray]:
+    """(vehicle parameters, truth, constant force [m/s^2]) of a steady-wind or strong-drag case."""
+    params = base_params()
+    if kind == "steady_wind":
+        angle, magnitude = rng.uniform(0, 2 * np.pi), rng.uniform(3.0, 6.0)  # a 15-30 deg lean
+        force = np.array([magnitude * np.cos(angle), magnitude * np.sin(angle), 0.0])
+        return params, {"ax": float(force[0]), "ay": float(force[1])}, force
+    d = rng.uniform(1.0, 1.5)
+    params["k_d"] = d * params["mass"] / (4 * hover_speed(params))
+    return params, {"dx": d}, np.zeros(3)
+
+
+def fly_rotorpy(
+    vehicle_params: dict, pattern: str, duration_s: float, rng: np.random.Generator, *,
+    force_m_s2: np.ndarray | None = None, takeoff_landing: bool = False,
+) -> FlightLog:
     reference = pattern_references(pattern, rng)[0]
+    if takeoff_landing:
+        reference = TakeoffLanding(reference, pattern_s=duration_s - 2.0 * (GROUND_S + CLIMB_S), ground_s=GROUND_S,
+                                   climb_s=CLIMB_S)
     controller = SE3Control(base_params())  # the controller keeps the nominal parameters
     start = reference.sample(0.0).position
     w0 = hover_speed(vehicle_params)
+    idle_speed = float(np.sqrt(IDLE_THRUST_FRACTION) * w0)
     state = {"x": start.copy(), "v": np.zeros(3), "q": np.array([0, 0, 0, 1.0]), "w": np.zeros(3),
-             "wind": np.zeros(3), "rotor_speeds": np.full(4, w0)}
+             "wind": np.zeros(3), "rotor_speeds": np.full(4, idle_speed if takeoff_landing else w0)}
     vehicle = Multirotor(vehicle_params, initial_state=state, control_abstraction="cmd_motor_speeds",
-                         integrator_kwargs={"method": "RK45", "max_step": 0.005})
+                         integrator_kwargs={"method": "RK45", "max_step": 0.005}, enable_ground=takeoff_landing)
+    if force_m_s2 is not None:
+        vehicle.weight = vehicle.weight + vehicle.mass * force_m_s2  # a constant force: rotorpy adds weight to Ftot
     count = int(duration_s / DT)
     p, q, thrust = np.zeros((count, 3)), np.zeros((count, 4)), np.zeros(count)
     for k in range(count):
@@ -75,6 +108,9 @@ def fly_rotorpy(vehicle_params: dict, pattern: str, duration_s: float, rng: np.r
         flat = {"x": s.position, "x_dot": s.velocity, "x_ddot": s.acceleration, "x_dddot": s.jerk,
                 "x_ddddot": np.zeros(3), "yaw": float(s.yaw), "yaw_dot": float(s.yaw_rate), "yaw_ddot": 0.0}
         control = controller.update(k * DT, state, flat)
+        if isinstance(reference, TakeoffLanding) and reference.idle(k * DT):
+            control = {**control, "cmd_motor_speeds": np.full(4, idle_speed),
+                       "cmd_thrust": 4 * vehicle_params["k_eta"] * idle_speed**2}
         p[k] = state["x"]
         q[k] = np.r_[state["q"][3], state["q"][:3]]  # rotorpy is xyzw; the log is wxyz
         thrust[k] = control["cmd_thrust"]
@@ -84,13 +120,45 @@ def fly_rotorpy(vehicle_params: dict, pattern: str, duration_s: float, rng: np.r
                      meta={"mass": vehicle_params["mass"]}, source=f"rotorpy-{pattern}.csv")
 
 
+def run_extra(per_kind: int, duration_s: float, rng: np.random.Generator) -> None:
+    """Steady wind, strong drag, take-off and landing kept: right top effect, no refusal (module doc)."""
+    results: dict[str, list[bool]] = {}
+    for kind in ("steady_wind", "strong_drag", "takeoff_landing"):
+        for _ in range(per_kind):
+            if kind == "takeoff_landing":
+                params, truth = with_effect("rotor_drag", rng)
+                force, expected, seconds = None, "rotor_drag", TAKEOFF_LANDING_S
+            else:
+                params, truth, force = strong_effect(kind, rng)
+                expected, seconds = ("wind" if kind == "steady_wind" else "rotor_drag"), duration_s
+            fit = [[fly_rotorpy(params, p, seconds, rng, force_m_s2=force, takeoff_landing=kind == "takeoff_landing")]
+                   for p in FIT]
+            hold = [[fly_rotorpy(params, p, seconds, rng, force_m_s2=force,
+                                 takeoff_landing=kind == "takeoff_landing")] for p in HOLDOUT]
+            try:
+                result = diagnose(fit, hold)
+            except FlightLogError as refusal:
+                print(f"  {kind:15s} REFUSED: {refusal}", flush=True)
+                results.setdefault(kind, []).append(False)
+                continue
+            top = result.selected[0] if result.selected else "none"
+            results.setdefault(kind, []).append(top == expected)
+            fitted = result.selection.final.effect_params(top) if top != "none" else {}
+            print(f"  {kind:15s} truth {truth} -> {result.selected} "
+                  f"{ {k: round(v, 4) for k, v in fitted.items()} }", flush=True)
+    for kind, hits in results.items():
+        print(f"{kind}: right top effect, no refusal {sum(hits)}/{len(hits)}")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--per-effect", type=int, default=5)
-    parser.add_argument("--nulls", type=int, default=5)
-    parser.add_argument("--duration", type=float, default=20.0)
+    parser.add_argument("--per-effect", type=int, default=3)
+    parser.add_argument("--nulls", type=int, default=3)
+    parser.add_argument("--duration", type=float, default=15.0)
+    parser.add_argument("--extra", type=int, default=2, help="draws of each extra case (0: none)")
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
+    print(f"load average at start: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
     rng = np.random.default_rng(args.seed)
     names = ["rotor_drag", "quadratic_drag", "motor_lag"] * args.per_effect + ["none"] * args.nulls
     confusion: Counter[tuple[str, str]] = Counter()
@@ -116,9 +184,18 @@ def main() -> None:
     print(" " * 16 + " ".join(f"{c[:8]:>8s}" for c in columns))
     for r in labels:
         print(f"{r:>15s} " + " ".join(f"{confusion[(r, c)]:8d}" for c in columns))
+    singles = sum(v for (r, _), v in confusion.items() if r != "none")
+    correct = sum(v for (r, c), v in confusion.items() if r == c and r != "none")
+    print(f"correct top effect: {correct + confusion[('none', 'none')]}/{len(names)} "
+          f"({correct}/{singles} effects, {confusion[('none', 'none')]}/{args.nulls} null clean)")
     for name, values in errors.items():
         v = np.array(values)
         print(f"  {name:15s} key parameter error median {np.median(v):.1%}, max {v.max():.1%}")
+    if args.extra:
+        t0 = time.perf_counter()
+        run_extra(args.extra, args.duration, np.random.default_rng(args.seed + 1))
+        print(f"extra cases in {time.perf_counter() - t0:.0f} s")
+    print(f"load average at end: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
 
 
 if __name__ == "__main__":

@@ -20,12 +20,10 @@ import numpy as np
 
 from gcs.flightlog import REFERENCE_COLUMNS, FlightLog, FlightLogError, UnanalysableFlightError
 from gcs.geometry import quat_normalize, quat_to_rotation
-from gcs.sim2real.segments import AIRBORNE_MIN_HEIGHT_M, Exclusion, exclusion, select_airborne
+from gcs.sim2real.segments import Exclusion, exclusion, select_airborne
 from gcs.sim2real.signals import DerivativeFilter, correlate_at, correlate_valid, derivative_filter, position_noise_std
 from gcs.types import GRAVITY_M_S2
 from gcs.vehicle import ROTOR_COUNT, VehicleConfig
-
-__all__ = ["AIRBORNE_MIN_HEIGHT_M", "FlightData", "NominalModel", "nominal_drag_acceleration", "prepare_flight"]
 
 DEFAULT_WINDOW_S = 0.25
 """Savitzky-Golay window [s]: ~0.02 m/s^2 acceleration noise for 1 mm mocap noise at 100 Hz."""
@@ -39,6 +37,9 @@ propeller model is off by 3x, a payload that triples the mass leaves no thrust m
 THRUST_RATIO_NOTEWORTHY = (0.8, 1.25)
 """Outside this band the thrust/need ratio is reported as a warning (a thrust or mass mismatch to expect)."""
 _MAX_PLAUSIBLE_ACCELERATION_M_S2 = 60.0
+MAX_SAMPLE_PERIOD_S = 0.5
+"""A median sample period this long is a time unit error (milliseconds or microseconds for seconds): no
+flight log is that sparse, and the accelerations would be 10^6 too small to see anything."""
 
 
 @dataclass(frozen=True)
@@ -161,6 +162,11 @@ def prepare_flight(
     name = log.source or "<flight log>"
     t, position, quaternion, thrust_command, velocity_logged, holes = _uniform(log)
     dt = float(t[1] - t[0])
+    if dt >= MAX_SAMPLE_PERIOD_S:
+        raise FlightLogError(
+            f"{name}: column 't' has a median step of {dt:g}; it must be seconds (milliseconds or microseconds "
+            "by mistake?)"
+        )
     filt = derivative_filter(window_s, dt)
     if t.shape[0] < filt.window + 2:
         raise FlightLogError(f"{name}: {t.shape[0]} samples; the analysis needs at least {filt.window + 2}")

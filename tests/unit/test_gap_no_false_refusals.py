@@ -74,3 +74,9 @@ def test_a_thrust_mismatch_of_a_payload_is_a_warning_but_three_times_off_is_refu
     assert any("1.60 x the thrust the motion needs" in w for w in payload.warnings)
     with pytest.raises(FlightLogError, match=r"f\.csv: column 'thrust' is 4\.00 x"):
         prepare_flight(replace(log, thrust=log.thrust * 4.0))
+
+
+def test_time_in_milliseconds_is_refused(rng):
+    log = flatness_log("sway", rng, source="f.csv")
+    with pytest.raises(FlightLogError, match=r"f\.csv: column 't' has a median step of 10; it must be seconds"):
+        prepare_flight(replace(log, t=log.t * 1000.0))
