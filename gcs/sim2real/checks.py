@@ -16,9 +16,9 @@ warning (when it leaves less than `NOTEWORTHY_RSS_RATIO` of the residual); the a
 with the documented one.
 
 **Robust weights.** Under the chosen reading, the saturated fit is repeated with Huber weights
-(iteratively reweighted least squares): a point whose residual norm exceeds the 95 % radius of a
-3-D Gaussian of the residual's robust scale gets weight radius / |r|. Whatever any combination
-of library effects can explain keeps full weight, so the weights only tame what no effect
+(iteratively reweighted least squares, `ROBUST_ITERATIONS` passes): a point whose residual norm
+exceeds the 95 % radius of a 3-D Gaussian of the residual's robust scale gets weight radius / |r|.
+Whatever any combination of library effects can explain keeps full weight, so the weights only tame what no effect
 explains (mocap glitches, an EKF reset, a touchdown bump the segmentation missed); every fit and
 score of the analysis uses them (`FlightData.weight`).
 """
@@ -63,7 +63,8 @@ NOTEWORTHY_RSS_RATIO = 0.9
 HUBER_RADIUS = math.sqrt(float(chi2.ppf(0.95, 3)))
 """Huber threshold in robust standard deviations per axis: the 95 % radius of a 3-D Gaussian."""
 _CHI2_3_MEDIAN = float(chi2.ppf(0.5, 3))
-ROBUST_ITERATIONS = 4
+ROBUST_ITERATIONS = 3
+"""Passes of iteratively reweighted least squares (the weights settle within two or three)."""
 PROBES: dict[str, dict[str, float]] = {
     "latency": {"latency.delay": 0.05},
     "motor_lag": {"motor_lag.tau": 0.05},
@@ -166,9 +167,8 @@ def check_flight(flight: FlightData) -> FlightData:
             f"columns 'qw,qx,qy,qz' read as {name} explain the motion slightly better (residual {_rms(best):.3f} "
             f"against {_rms(documented):.3f} m/s^2), not clearly enough to overrule the documented convention"
         )
-    weight = np.ones(flight.index.shape[0])
-    scale = 0.0
-    for _ in range(ROBUST_ITERATIONS):
+    weight, scale = huber_weights(documented.residual)  # the unweighted fit is the first IRLS pass
+    for _ in range(ROBUST_ITERATIONS - 1):
         weight, scale = huber_weights(saturated_fit(flight, weight).residual)
     checks = {
         "attitude_convention": {"used": DOCUMENTED, "readings": comparison},

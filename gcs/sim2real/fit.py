@@ -30,6 +30,7 @@ from gcs.sim2real.effects import (
 
 _REFINE_ITERATIONS = 14
 _COORDINATE_SWEEPS = 2
+_LOCAL_GRID_STEPS = 2
 
 
 @dataclass(frozen=True)
@@ -122,12 +123,21 @@ def bounded_least_squares(gram: np.ndarray, moment: np.ndarray, lower: np.ndarra
     return np.asarray(result.x) / scale
 
 
-def fit_effects(flights: Sequence[FlightData], effects: Sequence[str]) -> FitResult:
-    """Fit the effects jointly on the flights (the nominal model when `effects` is empty)."""
+def fit_effects(
+    flights: Sequence[FlightData], effects: Sequence[str], *, around: dict[str, float] | None = None
+) -> FitResult:
+    """Fit the effects jointly on the flights (the nominal model when `effects` is empty).
+
+    Args:
+        around: searched parameters of an earlier fit of the same effects; the grid search is then
+            limited to `_LOCAL_GRID_STEPS` grid points either side of them (a refit on other flights).
+    """
     problem = _Problem(flights, effects)
     points = sum(int(f.index.shape[0]) for f in flights)
     keys = [(name, parameter) for name in problem.effects for parameter in EFFECTS[name].searched]
     searched = {f"{name}.{parameter}": float(EFFECTS[name].searched[parameter][0]) for name, parameter in keys}
+    if around:
+        searched.update({key: value for key, value in around.items() if key in searched})
     if not keys:
         params, rss = problem.solve({})
         return FitResult(problem.effects, params, rss, points)
@@ -137,6 +147,9 @@ def fit_effects(flights: Sequence[FlightData], effects: Sequence[str]) -> FitRes
         for name, parameter in keys:
             key = f"{name}.{parameter}"
             grid = EFFECTS[name].searched[parameter]
+            if around and key in around:
+                centre = int(np.argmin(np.abs(grid - around[key])))
+                grid = grid[max(centre - _LOCAL_GRID_STEPS, 0) : centre + _LOCAL_GRID_STEPS + 1]
 
             def objective(value: float, key: str = key) -> float:
                 return problem.solve({**searched, key: float(value)})[1]

@@ -112,7 +112,7 @@ def _selected_section(doc: dict[str, Any]) -> str:
 def _observability_section(doc: dict[str, Any]) -> str:
     rows = "".join(
         f"<tr><td>{html.escape(o['effect'])}</td><td>{html.escape(o['status'])}</td>"
-        f"<td>{html.escape(', '.join(f'{k}={v:.3g}' for k, v in o.get('min_detectable', {}).items()))}</td>"
+        f"<td>{html.escape(', '.join(f'{k}={v:.3g}' for k, v in (o.get('min_detectable') or {}).items()))}</td>"
         f"<td>{html.escape(', '.join(f'{k}={v:.3g}' for k, v in o['reference'].items()))}</td>"
         f"<td>{html.escape(o['statement'])}</td></tr>"
         for o in doc["observability"]

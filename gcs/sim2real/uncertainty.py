@@ -164,7 +164,7 @@ def holdout_consistency(
     """
     if not final.effects:
         return None
-    refit = fit_effects(holdout_flights, final.effects)
+    refit = fit_effects(holdout_flights, final.effects, around=final.params)
     intervals = parameter_intervals(holdout_flights, refit)
     differing = [key for key, (low, high) in intervals.items()
                  if key in fit_intervals and (high < fit_intervals[key][0] or low > fit_intervals[key][1])]

@@ -8,6 +8,7 @@ import pytest
 from gcs.sim2real.data import prepare_flight
 from gcs.sim2real.diagnose import diagnose
 from gcs.sim2real.fit import fit_effects
+from gcs.sim2real.report import write_report
 from gcs.sim2real.uncertainty import parameter_intervals
 from tests.unit.gap_helpers import flatness_log
 
@@ -50,7 +51,7 @@ def test_the_interval_narrows_with_more_flights_and_widens_with_noisier_ones(rng
     assert noisy > 2.0 * one
 
 
-def test_two_effects_the_flights_cannot_separate_are_both_shown(rng):
+def test_two_effects_the_flights_cannot_separate_are_both_shown(rng, tmp_path):
     """Level hover: a 10 % thrust scale and a constant upward force of 0.98 m/s^2 leave the same trace."""
     fit = [[flatness_log("hover", rng, thrust_scale=1.1)] for _ in range(2)]
     hold = [[flatness_log("hover", rng, thrust_scale=1.1)]]
@@ -67,6 +68,11 @@ def test_two_effects_the_flights_cannot_separate_are_both_shown(rng):
     assert f"cannot separate {chosen} from {other}" in document["conclusion"]
     status = {o["effect"]: o["status"] for o in document["observability"]}
     assert status[other] == "alternative"
+    html = write_report(tmp_path / "report.html", result).read_text()  # the report shows both, with intervals
+    assert "Alternatives: effects the held-out flights cannot tell from the selected ones" in html
+    assert alternative["separating_manoeuvre"] in html and "Could these flights show it?" in html
+    low, high = document["selected"][0]["intervals"][next(iter(document["selected"][0]["params"]))]
+    assert f"[{low:.4g}, {high:.4g}]" in html
 
 
 def test_effects_tilted_fast_flight_separates_are_not_alternatives(rng):
