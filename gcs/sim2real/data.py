@@ -37,6 +37,8 @@ propeller model is off by 3x, a payload that triples the mass leaves no thrust m
 THRUST_RATIO_NOTEWORTHY = (0.8, 1.25)
 """Outside this band the thrust/need ratio is reported as a warning (a thrust or mass mismatch to expect)."""
 _MAX_PLAUSIBLE_ACCELERATION_M_S2 = 60.0
+_MIN_CHECKED_SPEED_M_S = 0.3
+_MAX_VELOCITY_MISMATCH = 1.0
 MAX_SAMPLE_PERIOD_S = 0.5
 """A median sample period this long is a time unit error (milliseconds or microseconds for seconds): no
 flight log is that sparse, and the accelerations would be 10^6 too small to see anything."""
@@ -173,7 +175,9 @@ def prepare_flight(
     rotation = quat_to_rotation(quat_normalize(quaternion))
     velocity = correlate_valid(position, filt.first)
     if velocity_logged is not None:
-        velocity = correlate_valid(velocity_logged, filt.smooth)
+        logged = correlate_valid(velocity_logged, filt.smooth)
+        _check_velocity(name, logged, velocity)
+        velocity = logged
     velocity = _fill_edges(velocity, filt.half)
     acceleration_all = correlate_valid(position, filt.second)
     height = position[:, 2] - ground_z_m
@@ -326,6 +330,9 @@ def _uniform(
     def interp(values: np.ndarray) -> np.ndarray:
         return np.stack([np.interp(grid, t_kept, values[keep][:, i]) for i in range(values.shape[1])], axis=1)
 
+    # q and -q are one attitude: put consecutive quaternions in one hemisphere before interpolating them.
+    flips = np.cumsum(np.concatenate([[0], np.sum(log.quaternion[1:] * log.quaternion[:-1], axis=1) < 0])) % 2
+    continuous = np.where(flips[:, None] == 1, -log.quaternion, log.quaternion)
     previous = np.searchsorted(t, grid, side="right") - 1  # the command in force (zero-order hold)
     after = np.clip(np.searchsorted(t_kept, grid, side="left"), 1, t_kept.shape[0] - 1)
     hole = (t_kept[after] - t_kept[after - 1]) > MAX_BRIDGED_GAP_SAMPLES * dt
@@ -342,7 +349,7 @@ def _uniform(
             "long run of repeated rows): not interpolated over", hole, grid, dt))
     velocity = None if log.velocity is None else interp(log.velocity)
     holes = _Holes(hole, tuple(records))
-    return grid, interp(log.position), quat_normalize(interp(log.quaternion)), log.thrust[previous], velocity, holes
+    return grid, interp(log.position), quat_normalize(interp(continuous)), log.thrust[previous], velocity, holes
 
 
 def _fill_edges(values: np.ndarray, half: int) -> np.ndarray:
@@ -360,6 +367,29 @@ def _check_positions(name: str, acceleration: np.ndarray, half: int) -> None:
         raise FlightLogError(
             f"{name}: columns 'px,py,pz' imply a median acceleration of {typical_acceleration:.0f} m/s^2; "
             "positions must be metres (millimetres by mistake?)"
+        )
+
+
+def _check_velocity(name: str, logged: np.ndarray, derived: np.ndarray) -> None:
+    """Velocity columns that are not the rate of the positions (another frame, another unit) are bad input.
+
+    Compared where the vehicle moves (the positions' derivative above `_MIN_CHECKED_SPEED_M_S`): an
+    estimator's lag or noise leaves tens of percent at most; a body-frame, NED or mm/s velocity leaves
+    more than the motion itself (`_MAX_VELOCITY_MISMATCH`).
+
+    Args:
+        logged: the logged velocity, smoothed (T, 3); derived: the positions' SG derivative (T, 3).
+    """
+    valid = np.all(np.isfinite(logged) & np.isfinite(derived), axis=1)
+    moving = valid & (np.linalg.norm(derived, axis=1) > _MIN_CHECKED_SPEED_M_S)
+    if moving.sum() < 10:
+        return
+    mismatch = float(np.sqrt(np.mean(np.sum((logged[moving] - derived[moving]) ** 2, axis=1))
+                             / np.mean(np.sum(derived[moving] ** 2, axis=1))))
+    if mismatch > _MAX_VELOCITY_MISMATCH:
+        raise FlightLogError(
+            f"{name}: columns 'vx,vy,vz' differ from the rate of change of 'px,py,pz' by {100 * mismatch:.0f}% of the "
+            "speed; they must be the world (ENU) velocity in m/s (body frame, NED or mm/s by mistake?)"
         )
 
 

@@ -1,6 +1,6 @@
 """Could these flights show an effect at the size that matters? "Absent" and "unobservable" are different answers.
 
-For each effect that was not selected, the signal it would add at a reference size (`REFERENCE`,
+For each effect that was not selected, the signal it would add at a reference size (`PROBES`,
 the size worth modelling on a small multirotor) is computed on the flights, on top of the
 selected model: Delta = filtered(model(selected + effect at reference) - model(selected)). On the
 fit flights its part that the selected effects cannot absorb is kept (projection orthogonal to

@@ -80,3 +80,22 @@ def test_time_in_milliseconds_is_refused(rng):
     log = flatness_log("sway", rng, source="f.csv")
     with pytest.raises(FlightLogError, match=r"f\.csv: column 't' has a median step of 10; it must be seconds"):
         prepare_flight(replace(log, t=log.t * 1000.0))
+
+
+def test_velocity_columns_in_the_body_frame_are_refused_but_an_estimators_lag_is_not(rng):
+    log = flatness_log("circle", rng, source="f.csv")
+    velocity = np.gradient(log.position, log.t, axis=0)
+    lagged = np.roll(velocity, 8, axis=0)  # 80 ms of estimator lag
+    prepare_flight(replace(log, velocity=lagged))
+    turned = np.stack([-velocity[:, 1], velocity[:, 0], velocity[:, 2]], axis=1)  # yawed by 90 deg (body frame)
+    with pytest.raises(FlightLogError, match=r"f\.csv: columns 'vx,vy,vz' differ from the rate of change"):
+        prepare_flight(replace(log, velocity=turned))
+
+
+def test_quaternion_sign_flips_in_a_jittered_log_are_one_attitude(rng):
+    log = flatness_log("sway", rng)
+    jitter = log.t + rng.uniform(-0.002, 0.002, log.t.shape) * (np.arange(len(log)) % 2)  # resampled on read
+    flipped = log.quaternion * np.where(np.arange(len(log)) % 7 == 3, -1.0, 1.0)[:, None]
+    reference = prepare_flight(replace(log, t=jitter))
+    data = prepare_flight(replace(log, t=jitter, quaternion=flipped))
+    np.testing.assert_allclose(data.rotation, reference.rotation, atol=1e-12)
