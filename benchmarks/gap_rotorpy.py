@@ -12,7 +12,9 @@ Then the cases real flights bring (issue 14), `--extra` draws each: a steady win
 vehicle 15-30 deg (a constant horizontal force of 3-6 m/s^2 added to rotorpy's weight vector),
 strong rotor drag (d 1-1.5 1/s), and flights with rotorpy's ground contact on that start on the
 ground with the motors idling, take off, fly, land and idle again, all kept in the logs
-(`gcs.sim2real.synthetic.TakeoffLanding`, rotor drag switched on).
+(`gcs.sim2real.synthetic.TakeoffLanding`, rotor drag switched on). And a 50-80 ms motor lag flown
+with ordinary manoeuvres only (hover and circle to fit, lemniscate and hover held out, no steps):
+the tool must find it or say these flights cannot show it, never that it is absent.
 
 The defaults (3 draws per effect, 3 null flights, 15 s, 2 extra draws) are the figures of
 docs/sim2real.md §7.
@@ -40,6 +42,8 @@ from gcs.sim2real.synthetic import CLIMB_S, GROUND_S, IDLE_THRUST_FRACTION, Take
 DT = 0.01
 FIT = ("steps", "circle_medium")
 HOLDOUT = ("lemniscate", "steps")
+ORDINARY_FIT = ("hover", "circle_medium")
+ORDINARY_HOLDOUT = ("lemniscate", "hover")
 TAKEOFF_LANDING_S = 24.0
 """Flights with take-off and landing kept are longer: 9 s of them are on the ground, climbing or descending."""
 
@@ -123,18 +127,22 @@ def fly_rotorpy(
 def run_extra(per_kind: int, duration_s: float, rng: np.random.Generator) -> None:
     """Steady wind, strong drag, take-off and landing kept: right top effect, no refusal (module doc)."""
     results: dict[str, list[bool]] = {}
-    for kind in ("steady_wind", "strong_drag", "takeoff_landing"):
+    for kind in ("steady_wind", "strong_drag", "takeoff_landing", "lag_ordinary_manoeuvres"):
         for _ in range(per_kind):
+            force, seconds, patterns = None, duration_s, (FIT, HOLDOUT)
             if kind == "takeoff_landing":
                 params, truth = with_effect("rotor_drag", rng)
-                force, expected, seconds = None, "rotor_drag", TAKEOFF_LANDING_S
+                expected, seconds = "rotor_drag", TAKEOFF_LANDING_S
+            elif kind == "lag_ordinary_manoeuvres":
+                params, truth = base_params(), {"tau": rng.uniform(0.05, 0.08)}
+                params["tau_m"] = truth["tau"]
+                expected, patterns = "motor_lag", (ORDINARY_FIT, ORDINARY_HOLDOUT)
             else:
                 params, truth, force = strong_effect(kind, rng)
-                expected, seconds = ("wind" if kind == "steady_wind" else "rotor_drag"), duration_s
-            fit = [[fly_rotorpy(params, p, seconds, rng, force_m_s2=force, takeoff_landing=kind == "takeoff_landing")]
-                   for p in FIT]
-            hold = [[fly_rotorpy(params, p, seconds, rng, force_m_s2=force,
-                                 takeoff_landing=kind == "takeoff_landing")] for p in HOLDOUT]
+                expected = "wind" if kind == "steady_wind" else "rotor_drag"
+            kept = kind == "takeoff_landing"
+            fit = [[fly_rotorpy(params, p, seconds, rng, force_m_s2=force, takeoff_landing=kept)] for p in patterns[0]]
+            hold = [[fly_rotorpy(params, p, seconds, rng, force_m_s2=force, takeoff_landing=kept)] for p in patterns[1]]
             try:
                 result = diagnose(fit, hold)
             except FlightLogError as refusal:
@@ -142,12 +150,17 @@ def run_extra(per_kind: int, duration_s: float, rng: np.random.Generator) -> Non
                 results.setdefault(kind, []).append(False)
                 continue
             top = result.selected[0] if result.selected else "none"
-            results.setdefault(kind, []).append(top == expected)
             fitted = result.selection.final.effect_params(top) if top != "none" else {}
+            status = {o["effect"]: o["status"] for o in result.observability}
+            if kind == "lag_ordinary_manoeuvres":  # found, or honestly unobservable: never "absent"
+                results.setdefault(kind, []).append(top == expected or status[expected] != "absent")
+            else:
+                results.setdefault(kind, []).append(top == expected)
             print(f"  {kind:15s} truth {truth} -> {result.selected} "
-                  f"{ {k: round(v, 4) for k, v in fitted.items()} }", flush=True)
+                  f"{ {k: round(v, 4) for k, v in fitted.items()} } ({expected}: {status[expected]})", flush=True)
     for kind, hits in results.items():
-        print(f"{kind}: right top effect, no refusal {sum(hits)}/{len(hits)}")
+        rule = "found or reported unobservable" if kind == "lag_ordinary_manoeuvres" else "right top effect, no refusal"
+        print(f"{kind}: {rule} {sum(hits)}/{len(hits)}")
 
 
 def main() -> None:

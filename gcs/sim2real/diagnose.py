@@ -27,6 +27,7 @@ from gcs.sim2real.observability import observability, separating_manoeuvre
 from gcs.sim2real.predict import HORIZONS_S, prediction_rms
 from gcs.sim2real.selection import (
     DEFAULT_ALPHA,
+    MIN_HOLDOUT_IMPROVEMENT,
     Alternative,
     CandidateScore,
     Selection,
@@ -177,13 +178,15 @@ class Diagnosis:
         before, after = _rms(self.holdout_flights, self.holdout_before), _rms(self.holdout_flights, self.holdout_after)
         unobservable = [e["effect"] for e in self.observability if e["status"] == "unobservable"]
         tail = f"; unobservable in these flights: {', '.join(unobservable)} (see observability)" if unobservable else ""
+        tail += "".join(_hint(c, self.candidate_intervals.get(c.effect, {})) for c in self.selection.alone
+                        if c.effect not in self.selected and c.effect in unobservable)
         if not self.selected:
             text = "no significant unmodelled effect"
             if after > NOISE_FLOOR_MARGIN * self.noise_floor_m_s2:
                 text += (f", but the held-out residual ({after:.3f} m/s^2) stays {after / self.noise_floor_m_s2:.0f} x "
                          "the noise floor: the fit flights do not explain the held-out flights")
             return text + tail + skipped
-        found = ", ".join(f"{n} ({_interval_text(self.intervals, n)})" for n in self.selected)
+        found = ", ".join(f"{n} ({_interval_text(self.params, self.intervals, n)})" for n in self.selected)
         ambiguous = "".join(_ambiguity(a) for alternatives in self.selection.alternatives for a in alternatives)
         differ = f"; {self.consistency['statement']}" if self.consistency and not self.consistency["consistent"] else ""
         return (f"selected {found}: held-out residual RMS {before:.3f} -> {after:.3f} m/s^2{ambiguous}{differ}{tail}"
@@ -192,6 +195,16 @@ class Diagnosis:
     def with_vehicle(self, vehicle: VehicleConfig) -> VehicleConfig:
         """`vehicle` with the fitted effects (replacing its `effects` block)."""
         return vehicle.with_effects(self.effects_config())
+
+
+def _hint(candidate: CandidateScore, intervals: dict[str, tuple[float, float]]) -> str:
+    """A candidate the tests could not confirm that would still cut the held-out residual noticeably."""
+    if candidate.holdout_improvement < MIN_HOLDOUT_IMPROVEMENT:
+        return ""
+    described = _interval_text(candidate.fit.params, intervals, candidate.effect)
+    return (f"; {candidate.effect} ({described}) would cut the held-out residual by "
+            f"{100 * candidate.holdout_improvement:.0f}% but is not significant on these flights (F-test p "
+            f"{candidate.f_pvalue:.2g}, held-out p {candidate.holdout_pvalue:.2g}): fly what reveals it to confirm it")
 
 
 def _ambiguity(alt: Alternative) -> str:
@@ -218,9 +231,10 @@ def _candidate_json(c: CandidateScore, intervals: dict[str, tuple[float, float]]
     }
 
 
-def _interval_text(intervals: dict[str, tuple[float, float]], effect: str) -> str:
+def _interval_text(params: dict[str, float], intervals: dict[str, tuple[float, float]], effect: str) -> str:
+    """'k 1.42 [1.38, 1.46]' for each parameter of `effect`."""
     prefix = f"{effect}."
-    return ", ".join(f"{key[len(prefix):]} {(low + high) / 2:.3g} [{low:.3g}, {high:.3g}]"
+    return ", ".join(f"{key[len(prefix):]} {params[key]:.3g} [{low:.3g}, {high:.3g}]"
                      for key, (low, high) in intervals.items() if key.startswith(prefix))
 
 

@@ -230,9 +230,12 @@ def observability(
                 f"{name}: absent at the size that matters (these flights would show {_describe(minimum)} or more, "
                 f"the reference is {_describe(probe.reference, _size_keys(name))})")})
             continue
-        out.append({**entry, "status": "unobservable", "manoeuvre": probe.manoeuvre,
+        fit_side = _size_factor(e_fit, math.inf, rss_fit, 1.0, needed_fit, 0.0, probe.exponent)
+        limited_by = "fit flights" if fit_side >= factor else "held-out flights"
+        out.append({**entry, "status": "unobservable", "manoeuvre": probe.manoeuvre, "limited_by": limited_by,
                     "needed_excitation": _needed(name, value, factor),
-                    "statement": _unobservable_statement(name, probe, minimum, value, factor) + mismatch})
+                    "statement": _unobservable_statement(name, probe, minimum, value, factor)
+                    + f" (limited by the {limited_by})" + mismatch})
     return out
 
 
