@@ -167,7 +167,7 @@ def run(file_set: FileSet) -> tuple[str, str, str]:
         result: Diagnosis = diagnose([[g] for g in file_set.fit], [[g] for g in file_set.holdout],
                                      unanalysed=file_set.unanalysed)
     except NoAnalysableFlightError as nothing:
-        reasons = "; ".join(u.reason.split(": ", 1)[-1][:90] for u in nothing.unanalysed)
+        reasons = "; ".join(u.reason.split(": ", 1)[-1][:160] for u in nothing.unanalysed)
         return f"nothing to analyse ({reasons})", "-", "answered (no flight to analyse, not a refusal)"
     except FlightLogError as refusal:
         return f"REFUSED: {refusal}", "-", "NO: refused"

@@ -190,6 +190,7 @@ def observability(
     if ratio > HOLDOUT_MISMATCH_RATIO:
         mismatch = (f" (limited by the held-out flights: their residual is {ratio:.0f} x the fit flights', they are "
                     "unlike the fit flights, so no effect can be confirmed on them)")
+    # The excitation reported is the fit flights' unless the held-out flights are what falls short (below).
     needed_fit = lam / max(n_fit - final.parameter_count - 1, 1.0)
     needed_hold = max(lam / max(n_hold, 1.0), MIN_HOLDOUT_IMPROVEMENT / (1.0 - MIN_HOLDOUT_IMPROVEMENT))
     out = []
@@ -232,10 +233,13 @@ def observability(
             continue
         fit_side = _size_factor(e_fit, math.inf, rss_fit, 1.0, needed_fit, 0.0, probe.exponent)
         limited_by = "fit flights" if fit_side >= factor else "held-out flights"
+        if limited_by == "held-out flights":  # the excitation that falls short is the held-out flights'
+            value = measure(holdout_flights)
+            entry["excitation"]["value"] = value
+        note = mismatch if mismatch and limited_by == "held-out flights" else f" (limited by the {limited_by})"
         out.append({**entry, "status": "unobservable", "manoeuvre": probe.manoeuvre, "limited_by": limited_by,
                     "needed_excitation": _needed(name, value, factor),
-                    "statement": _unobservable_statement(name, probe, minimum, value, factor)
-                    + f" (limited by the {limited_by})" + mismatch})
+                    "statement": _unobservable_statement(name, probe, minimum, value, factor) + note})
     return out
 
 
