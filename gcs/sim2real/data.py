@@ -20,7 +20,7 @@ import numpy as np
 
 from gcs.flightlog import REFERENCE_COLUMNS, FlightLog, FlightLogError, UnanalysableFlightError
 from gcs.geometry import quat_normalize, quat_to_rotation
-from gcs.sim2real.segments import Exclusion, exclusion, select_airborne
+from gcs.sim2real.segments import THRUST_RATIO_CERTAIN_ERROR, Exclusion, exclusion, select_airborne
 from gcs.sim2real.signals import DerivativeFilter, correlate_at, correlate_valid, derivative_filter, position_noise_std
 from gcs.types import GRAVITY_M_S2
 from gcs.vehicle import ROTOR_COUNT, VehicleConfig
@@ -30,10 +30,9 @@ DEFAULT_WINDOW_S = 0.25
 DEFAULT_EVAL_RATE_HZ = 20.0
 """Rate [Hz] at which filtered signals are compared (the filter passes little above ~6 Hz)."""
 _GRID_JITTER_TOLERANCE = 0.01
-THRUST_RATIO_CERTAIN_ERROR = 3.0
-"""A thrust more than this factor away from what the motion needs (m |a + g|) is a unit error, not physics:
-grams or kilogram-force for newtons, a normalised 0..1 thrust of a vehicle heavier than ~0.3 kg. No
-propeller model is off by 3x, a payload that triples the mass leaves no thrust margin to fly with."""
+# A thrust more than THRUST_RATIO_CERTAIN_ERROR away from what the motion needs (m |a + g|) is a unit error, not
+# physics: grams or kilogram-force for newtons, a normalised 0..1 thrust of a vehicle heavier than ~0.3 kg. No
+# propeller model is off by 3x, and a payload that triples the mass leaves no thrust margin to fly with.
 THRUST_RATIO_NOTEWORTHY = (0.8, 1.25)
 """Outside this band the thrust/need ratio is reported as a warning (a thrust or mass mismatch to expect)."""
 _MAX_PLAUSIBLE_ACCELERATION_M_S2 = 60.0

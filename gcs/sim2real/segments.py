@@ -12,7 +12,9 @@ anywhere between zero and the weight. So with the *support ratio* s = (T/m) / |a
 (both through the same matched filter):
 
 1. **the flight level** s_f is the median of s over the samples above half the ratio's 75th
-   percentile (the upper cluster: the ground only ever lowers s, and a log is mostly flight);
+   percentile (the upper cluster: the ground only ever lowers s), among the samples with s >= 1/3
+   when they hold a run of at least a second (in flight s = 1/k and no thrust model is 3x off, so
+   a long idle on the ground, s ~ 0.1, cannot be mistaken for the flight);
    its spread is the robust (MAD) relative spread of those samples;
 2. **ground contact**: s < CONTACT_SUPPORT_FRACTION s_f, the thrust providing less than half of
    the specific force it provides in flight, while the vehicle is supported (|a + g e3| above
@@ -38,6 +40,8 @@ import numpy as np
 
 from gcs.types import GRAVITY_M_S2
 
+THRUST_RATIO_CERTAIN_ERROR = 3.0
+"""No thrust model is off by more than this factor (the same bound as the unit check of `gcs.sim2real.data`)."""
 AIRBORNE_MIN_HEIGHT_M = 0.03
 """Samples below this height above the ground plane [m] are on the floor."""
 CONTACT_SUPPORT_FRACTION = 0.5
@@ -49,6 +53,8 @@ TRANSIENT_SPREADS = 4.0
 TRANSIENT_BAND_LIMITS = (0.5, 0.95)
 """The transient band (fraction of the flight level) is kept within these limits whatever the spread."""
 _FLIGHT_QUANTILE = 75.0
+MIN_FLIGHT_RUN_S = 1.0
+"""The shortest run of plausible support that counts as a flight when the level is sought [s]."""
 SPAN_MERGE_GAP_S = 0.5
 """Reported spans closer than this [s] are merged (the JSON lists where, not every sample)."""
 MAX_REPORTED_SPANS = 20
@@ -113,11 +119,21 @@ def exclusion(rule: str, reason: str, mask: np.ndarray, t: np.ndarray, dt: float
     return Exclusion(rule, reason, int(mask.sum()), float(mask.sum() * dt), tuple(runs[:MAX_REPORTED_SPANS]))
 
 
-def flight_support_level(support: np.ndarray) -> tuple[float, float]:
-    """Flight level and robust relative spread of the support ratio (finite values, (n,)); see module doc."""
-    values = support[np.isfinite(support) & (support > 0)]
+def flight_support_level(support: np.ndarray, dt: float) -> tuple[float, float]:
+    """Flight level and robust relative spread of the support ratio (T,) in time order (NaN where undefined).
+
+    In flight s = 1/k, and no thrust model is off by more than `THRUST_RATIO_CERTAIN_ERROR`, so the level
+    is sought among the samples with s >= 1/3 when they hold a flight (a run of at least
+    `MIN_FLIGHT_RUN_S`): a log that idles on the ground for most of its length (s ~ 0.1) still finds its
+    flight level, and a log whose thrust never carries (scattered samples above 1/3) keeps its own.
+    """
+    positive = np.isfinite(support) & (support > 0)
+    values = support[positive]
     if values.size == 0:
         return float("nan"), float("nan")
+    plausible = positive & (np.nan_to_num(support) >= 1.0 / THRUST_RATIO_CERTAIN_ERROR)
+    if max((b - a for a, b in spans(plausible)), default=0) * dt >= MIN_FLIGHT_RUN_S:
+        values = support[plausible]
     upper = values[values >= 0.5 * np.percentile(values, _FLIGHT_QUANTILE)]
     level = float(np.median(upper))
     band = upper[(upper > CONTACT_SUPPORT_FRACTION * level) & (upper < level / CONTACT_SUPPORT_FRACTION)]
@@ -141,7 +157,7 @@ def select_airborne(
     with np.errstate(divide="ignore", invalid="ignore"):
         support = thrust_acceleration / specific_force
     supported = specific_force >= MIN_SUPPORTED_SPECIFIC_FORCE_M_S2
-    level, spread = flight_support_level(np.where(supported, support, np.nan))
+    level, spread = flight_support_level(np.where(supported, support, np.nan), dt)
     excluded = np.zeros(t.shape, dtype=bool)
     out: list[Exclusion] = []
     if np.isfinite(level):

@@ -49,6 +49,17 @@ def test_ground_contact_and_transients_are_found_whatever_the_thrust_calibration
     assert transient.spans_s[0][1] == pytest.approx(2.0, abs=0.25)
 
 
+def test_a_log_that_idles_on_the_ground_most_of_the_time_still_finds_its_flight():
+    t = np.arange(0.0, 50.0, DT)
+    specific = np.full(t.shape, GRAVITY_M_S2)
+    thrust = np.full(t.shape, GRAVITY_M_S2)
+    idle = t < 40.0  # 40 s at idle thrust on the ground, then 10 s of flight
+    thrust[idle] = 0.1 * GRAVITY_M_S2
+    segmentation = select_airborne(t, DT, thrust, specific, height=None)
+    assert segmentation.support_level == pytest.approx(1.0)
+    assert segmentation.excluded[idle].all() and not segmentation.excluded[t > 40.5].any()
+
+
 def test_a_hard_descent_with_little_thrust_is_flight_not_ground():
     t = np.arange(0.0, 10.0, DT)
     thrust = np.full(t.shape, GRAVITY_M_S2)
