@@ -64,6 +64,14 @@ class Waypoints(Reference):
         )
 
 
+IDLE_THRUST_FRACTION = 0.1
+"""Thrust command while the motors idle on the ground, as a fraction of the weight."""
+GROUND_S = 1.5
+"""Time on the ground with the motors idling before take-off and after landing [s]."""
+CLIMB_S = 3.0
+"""Duration of the climb from the ground and of the descent back to it [s]."""
+
+
 @dataclass(frozen=True, eq=False)
 class TakeoffLanding(Reference):
     """`inner` flown between a take-off from the ground and a landing back onto it (both kept in the log).
@@ -76,8 +84,8 @@ class TakeoffLanding(Reference):
 
     inner: Reference
     pattern_s: float
-    ground_s: float = 1.5
-    climb_s: float = 3.0
+    ground_s: float = GROUND_S
+    climb_s: float = CLIMB_S
     sink_m: float = 0.1
 
     @property
@@ -102,27 +110,22 @@ class TakeoffLanding(Reference):
             self.inner.sample(np.clip(t - begin, 0.0, self.pattern_s)),
             descent.sample(np.clip(t - finish, 0.0, self.climb_s - 1e-9)),
         )
-        landed = t >= finish + self.climb_s
+        landed = t >= finish + self.climb_s  # on the ground after the descent: hold the sink point, at rest
         phase = np.where(t < begin, 0, np.where(t < finish, 1, 2))
 
         def pick(name: str) -> np.ndarray:
             values = [np.asarray(getattr(piece, name), dtype=float) for piece in pieces]
-            vector = values[0].ndim > t.ndim
-            select = phase[..., None] if vector else phase
-            out = np.choose(np.broadcast_to(select, values[0].shape), values)
+            trailing = (1,) * (values[0].ndim - t.ndim)  # vectors carry a last axis of 3
+            out = np.choose(np.broadcast_to(phase.reshape(phase.shape + trailing), values[0].shape), values)
+            after = landed.reshape(landed.shape + trailing)
             if name == "position":
-                return np.where(landed[..., None], sink, out)
-            return np.where((landed[..., None] if vector else landed), 0.0, out) if name != "yaw" else out
+                return np.where(after, sink, out)
+            return out if name == "yaw" else np.where(after, 0.0, out)
 
         return TrajectorySample(position=pick("position"), velocity=pick("velocity"),
                                 acceleration=pick("acceleration"), yaw=pick("yaw"), yaw_rate=pick("yaw_rate"),
                                 jerk=pick("jerk"))
 
-
-IDLE_THRUST_FRACTION = 0.1
-"""Thrust command while the motors idle on the ground, as a fraction of the weight."""
-GROUND_S = 1.5
-CLIMB_S = 3.0
 
 
 VALIDATION_RPT_EPS = 0.35
