@@ -1,7 +1,8 @@
 """Reading flight logs for the gap tool and grouping agents into flights (the file edge).
 
 `load_flight_logs` reads DESIGN §8 CSVs and converts PX4 ULogs (`.ulg`, through
-`gcs.recording.ulog_import`, airborne part only; they need the vehicle mass) and recorded MCAP sessions
+`gcs.recording.ulog_import`, the whole log with take-off and landing: the analysis finds the flight
+samples from the data, not from PX4's land detector; they need the vehicle mass) and recorded MCAP sessions
 (`.mcap`, every agent or the selected ones, through `gcs.recording.export`; the agents of
 one session form one flight), so the analysis never sees anything but `FlightLog`.
 """
@@ -11,6 +12,8 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import replace
 from pathlib import Path
+
+import numpy as np
 
 from gcs.flightlog import FlightLog, FlightLogError, UnanalysableFlightError, read_flight_log
 from gcs.sim2real.diagnose import Unanalysed
@@ -37,7 +40,7 @@ def load_flight_logs(
 
             if mass_kg is None:
                 raise FlightLogError(f"{path}: a PX4 ULog does not record the vehicle mass; give --mass")
-            logs.append(import_ulog(path, mass_kg=mass_kg, airborne_only=True).log)
+            logs.append(import_ulog(path, mass_kg=mass_kg).log)
         elif suffix == ".mcap":
             from gcs.recording.export import export_agent
             from gcs.recording.reader import read_session
@@ -79,3 +82,18 @@ def group_flights(logs: Sequence[FlightLog]) -> list[list[FlightLog]]:
         else:
             groups.setdefault(str(key), []).append(log)
     return [*groups.values(), *singles]
+
+
+def split_halves(log: FlightLog) -> tuple[FlightLog, FlightLog]:
+    """The first and the second half of a log in time, as two logs (one flight as its own fit and held-out data)."""
+    middle = int(np.searchsorted(log.t, 0.5 * (log.t[0] + log.t[-1])))
+
+    def part(rows: slice, label: str) -> FlightLog:
+        def take(values: np.ndarray | None) -> np.ndarray | None:
+            return None if values is None else values[rows]
+
+        return replace(log, t=log.t[rows], position=log.position[rows], quaternion=log.quaternion[rows],
+                       thrust=log.thrust[rows], velocity=take(log.velocity), body_rates=take(log.body_rates),
+                       reference=take(log.reference), source=f"{log.source}[{label}]")
+
+    return part(slice(0, middle), "first half"), part(slice(middle, None), "second half")

@@ -3,8 +3,10 @@
 A flight is a reference pattern flown by a controller (RPT by default) at `control_rate_hz`
 on the `Simulator` at 500 Hz, logged like a mocap setup: positions with white noise
 (`position_noise_m`, 1 mm by default), attitude with small rotation noise, the commanded
-collective thrust and the position-controller references (sp_* columns). The random
-generator is injected; nothing here reads a clock.
+collective thrust and the position-controller references (sp_* columns). A job with
+`takeoff_landing` starts and ends on the ground with the motors at idle and the take-off and
+landing kept in the log (`TakeoffLanding`). The random generator is injected; nothing here
+reads a clock.
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from gcs.control.base import Controller
 from gcs.control.references.base import Reference
 from gcs.control.references.curves import Circle, Lemniscate
 from gcs.control.registry import load_controller_config, make_controller
@@ -24,7 +27,7 @@ from gcs.flightlog import FlightLog
 from gcs.geometry import quat_multiply, quat_normalize
 from gcs.headless.loop import closed_loop
 from gcs.sim_agents import Simulator
-from gcs.types import QuadState, TrajectorySample
+from gcs.types import GRAVITY_M_S2, AttitudeTarget, QuadState, TrajectorySample
 from gcs.vehicle import EffectsConfig, VehicleConfig
 
 PATTERNS = ("hover", "steps", "circle_slow", "circle_medium", "circle_fast", "lemniscate", "ground", "stacked")
@@ -62,6 +65,70 @@ class Waypoints(Reference):
             yaw_rate=np.zeros(t.shape),
             jerk=d3 * delta,
         )
+
+
+IDLE_THRUST_FRACTION = 0.1
+"""Thrust command while the motors idle on the ground, as a fraction of the weight."""
+GROUND_S = 1.5
+"""Time on the ground with the motors idling before take-off and after landing [s]."""
+CLIMB_S = 3.0
+"""Duration of the climb from the ground and of the descent back to it [s]."""
+
+
+@dataclass(frozen=True, eq=False)
+class TakeoffLanding(Reference):
+    """`inner` flown between a take-off from the ground and a landing back onto it (both kept in the log).
+
+    Timeline [s]: on the ground with the motors at idle for `ground_s` (`idle`), a min-jerk climb
+    from the ground below the inner start to that start over `climb_s`, `inner` for `pattern_s`, a
+    min-jerk descent to `sink_m` below the ground over `climb_s` (the vehicle touches down and the
+    controller pushes it down), then the motors at idle again for `ground_s`.
+    """
+
+    inner: Reference
+    pattern_s: float
+    ground_s: float = GROUND_S
+    climb_s: float = CLIMB_S
+    sink_m: float = 0.1
+
+    @property
+    def duration_s(self) -> float:
+        return 2.0 * (self.ground_s + self.climb_s) + self.pattern_s
+
+    def idle(self, t_s: float) -> bool:
+        """Whether the motors are at idle (on the ground before take-off or after landing) at `t_s`."""
+        return t_s < self.ground_s or t_s > self.duration_s - self.ground_s
+
+    def _sample(self, t: np.ndarray) -> TrajectorySample:
+        start = np.asarray(self.inner.sample(0.0).position, dtype=float)
+        end = np.asarray(self.inner.sample(self.pattern_s).position, dtype=float)
+        climb = Waypoints(np.stack([start * np.array([1.0, 1.0, 0.0]), start]), hold_s=self.ground_s,
+                          move_s=self.climb_s)
+        sink = end * np.array([1.0, 1.0, 0.0]) - np.array([0.0, 0.0, self.sink_m])
+        descent = Waypoints(np.stack([end, sink]), hold_s=0.0, move_s=self.climb_s)
+        begin = self.ground_s + self.climb_s
+        finish = begin + self.pattern_s
+        pieces = (
+            climb.sample(np.clip(t, 0.0, begin - 1e-9)),
+            self.inner.sample(np.clip(t - begin, 0.0, self.pattern_s)),
+            descent.sample(np.clip(t - finish, 0.0, self.climb_s - 1e-9)),
+        )
+        landed = t >= finish + self.climb_s  # on the ground after the descent: hold the sink point, at rest
+        phase = np.where(t < begin, 0, np.where(t < finish, 1, 2))
+
+        def pick(name: str) -> np.ndarray:
+            values = [np.asarray(getattr(piece, name), dtype=float) for piece in pieces]
+            trailing = (1,) * (values[0].ndim - t.ndim)  # vectors carry a last axis of 3
+            out = np.choose(np.broadcast_to(phase.reshape(phase.shape + trailing), values[0].shape), values)
+            after = landed.reshape(landed.shape + trailing)
+            if name == "position":
+                return np.where(after, sink, out)
+            return out if name == "yaw" else np.where(after, 0.0, out)
+
+        return TrajectorySample(position=pick("position"), velocity=pick("velocity"),
+                                acceleration=pick("acceleration"), yaw=pick("yaw"), yaw_rate=pick("yaw_rate"),
+                                jerk=pick("jerk"))
+
 
 
 VALIDATION_RPT_EPS = 0.35
@@ -106,11 +173,13 @@ def pattern_references(pattern: str, rng: np.random.Generator) -> list[Reference
 
 @dataclass(frozen=True)
 class FlightJob:
-    """One flight to simulate: a pattern, the effects switched on (None: nominal) and an id."""
+    """One flight to simulate: a pattern, the effects switched on (None: nominal), an id, and whether the log
+    starts and ends on the ground with take-off and landing kept in (`TakeoffLanding`)."""
 
     pattern: str
     effects: EffectsConfig | None = None
     flight_id: str = "flight"
+    takeoff_landing: bool = False
 
 
 _BATCH_SPACING_M = 200.0
@@ -135,6 +204,9 @@ def fly(
     owner: list[int] = []
     for j, job in enumerate(jobs):
         for reference in pattern_references(job.pattern, rng):
+            if job.takeoff_landing:
+                reference = TakeoffLanding(reference, pattern_s=duration_s - 2.0 * (GROUND_S + CLIMB_S),
+                                           ground_s=GROUND_S, climb_s=CLIMB_S)
             references.append(reference)
             configs.append(vehicle.with_effects(job.effects or EffectsConfig()))
             owner.append(j)
@@ -142,9 +214,7 @@ def fly(
     offset = np.zeros((n, 3))
     offset[:, 0] = _BATCH_SPACING_M * np.asarray(owner)
     start = np.stack([r.sample(0.0).position for r in references]) + offset
-    rest = QuadState.at_rest(start)
-    hover = np.full((n, 4), vehicle.hover_rotor_speed_rad_s)
-    state = QuadState(rest.position, rest.velocity, rest.quaternion, rest.body_rates, hover)
+    state = QuadState.at_rest(start, rotor_speed_rad_s=vehicle.hover_rotor_speed_rad_s)
     sim = Simulator(configs, rate_hz=500.0, seed=int(rng.integers(1 << 31)), initial_state=state)
     if controller_config is None and controller == "rpt":
         controller_config = validation_rpt_config()
@@ -153,12 +223,16 @@ def fly(
     steps = round(sim.rate_hz / control_rate_hz)
     count = round(duration_s / dt)
     columns = {name: np.zeros((count, n, width)) for name, width in (("p", 3), ("q", 4), ("T", 1), ("sp", 10))}
+    idle_thrust_n = IDLE_THRUST_FRACTION * vehicle.mass_kg * GRAVITY_M_S2
+    idle = np.zeros(n, dtype=bool)
 
     def targets(_tick: int, time_s: float, _state: QuadState) -> TrajectorySample:
+        idle[:] = [isinstance(r, TakeoffLanding) and r.idle(time_s) for r in references]
         samples = TrajectorySample.stack([r.sample(time_s) for r in references])
         return dataclasses.replace(samples, position=samples.position + offset)
 
-    for tick in closed_loop(sim, control, targets, ticks=count, control_dt_s=dt, steps_per_control=steps):
+    for tick in closed_loop(sim, _Idling(control, idle, idle_thrust_n), targets, ticks=count, control_dt_s=dt,
+                            steps_per_control=steps):
         k, target = tick.index, tick.reference
         columns["p"][k] = tick.state.position - offset
         columns["q"][k] = tick.state.quaternion
@@ -174,6 +248,21 @@ def fly(
                     len(logs[j]))
         )
     return logs
+
+
+@dataclass(frozen=True)
+class _Idling:
+    """A controller whose thrust is the idle thrust [N] for the agents marked `idle` (on the ground, motors idling)."""
+
+    controller: Controller
+    idle: np.ndarray
+    idle_thrust_n: float
+
+    def compute(self, state: QuadState, reference: TrajectorySample, dt: float) -> AttitudeTarget:
+        command = self.controller.compute(state, reference, dt)
+        if not self.idle.any():
+            return command
+        return dataclasses.replace(command, thrust=np.where(self.idle, self.idle_thrust_n, command.thrust))
 
 
 def _log_of(
