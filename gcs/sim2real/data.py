@@ -164,22 +164,9 @@ def prepare_flight(
     name = log.source or "<flight log>"
     t, position, quaternion, thrust_command, velocity_logged, holes = _uniform(log)
     dt = float(t[1] - t[0])
-    if dt >= MAX_SAMPLE_PERIOD_S:
-        raise FlightLogError(
-            f"{name}: column 't' has a median step of {dt:g}; it must be seconds (milliseconds or microseconds "
-            "by mistake?)"
-        )
-    filt = derivative_filter(window_s, dt)
-    if t.shape[0] < filt.window + 2:
-        raise FlightLogError(f"{name}: {t.shape[0]} samples; the analysis needs at least {filt.window + 2}")
+    filt = _derivative_filter(name, t, dt, window_s)
     rotation = quat_to_rotation(quat_normalize(quaternion))
-    velocity = correlate_valid(position, filt.first)
-    if velocity_logged is not None:
-        logged = correlate_valid(velocity_logged, filt.smooth)
-        _check_velocity(name, logged, velocity)
-        velocity = logged
-    velocity = _fill_edges(velocity, filt.half)
-    acceleration_all = correlate_valid(position, filt.second)
+    velocity, acceleration_all = _kinematics(name, position, velocity_logged, filt)
     height = position[:, 2] - ground_z_m
     thrust = nominal_thrust(thrust_command, dt, nominal)
     hover_speed = np.sqrt(np.maximum(thrust, 0.0) / (ROTOR_COUNT * nominal.motor_constant)) if (
@@ -187,34 +174,9 @@ def prepare_flight(
     ) else np.zeros_like(thrust)
     drag = rotor_drag_coefficient_1_s(nominal.rotor_drag_coefficient, hover_speed, log.mass)
     _check_positions(name, acceleration_all, filt.half)
-
-    specific_force = np.linalg.norm(acceleration_all + np.array([0.0, 0.0, GRAVITY_M_S2]), axis=1)
-    thrust_acceleration = correlate_valid((thrust / log.mass)[:, None], filt.matched_second)[:, 0]
-    floor_known = log.meta.get("height_above_ground", True) is not False
-    segmentation = select_airborne(t, dt, thrust_acceleration, specific_force, height if floor_known else None)
-    excluded = segmentation.excluded | holes.mask
-    flying = ~excluded & np.isfinite(specific_force)
-    warnings = _check_thrust(name, thrust_acceleration[flying], specific_force[flying],
-                             converter=log.meta.get("converter"), mass=log.mass)
-
-    exclusions = (*holes.exclusions, *segmentation.exclusions)
-    step = max(round(1.0 / (eval_rate_hz * dt)), 1)
-    candidates = np.arange(filt.window, t.shape[0] - filt.window, step)
-    near_ground = correlate_valid(excluded.astype(float)[:, None], np.ones(filt.window))[:, 0] > 0
-    index = candidates[~near_ground[candidates]]
-    if index.size < 10:
-        left_out = "; ".join(f"{e.rule} {e.seconds:.1f} s" for e in exclusions) or "nothing left out"
-        raise UnanalysableFlightError(
-            f"{name}: column 'pz': fewer than 10 airborne samples of {t[-1]:.1f} s (is the vehicle flying? {left_out})"
-        )
-
+    samples = _flight_samples(log, name, t, dt, thrust, acceleration_all, height, holes, filt, eval_rate_hz)
     axial_speed = np.abs(np.einsum("ti,ti->t", rotation[:, :, 2], velocity))
     inflow = np.clip(1.0 - axial_speed / nominal.zero_thrust_airspeed_m_s, 0.0, 1.0)
-    others = (
-        np.stack([np.stack([np.interp(t, o.t - log.t[0], o.position[:, i]) for i in range(3)], 1) for o in neighbours])
-        if neighbours
-        else np.zeros((0, t.shape[0], 3))
-    )
     return FlightData(
         name=name,
         t=t,
@@ -228,19 +190,97 @@ def prepare_flight(
         inflow_factor=inflow,
         mass=log.mass,
         height=height,
-        neighbours=others,
-        index=index,
-        measured=acceleration_all[index],
+        neighbours=_neighbour_positions(log, t, neighbours),
+        index=samples.index,
+        measured=acceleration_all[samples.index],
         filter=filt,
         noise_position_m=position_noise_std(position),
         noise_acceleration_m_s2=position_noise_std(position) * float(np.linalg.norm(filt.second)),
         quaternion=quaternion,
-        excluded=excluded,
-        exclusions=exclusions,
-        weight=np.ones(index.shape[0]),
-        warnings=tuple(warnings),
+        excluded=samples.excluded,
+        exclusions=samples.exclusions,
+        weight=np.ones(samples.index.shape[0]),
+        warnings=samples.warnings,
         meta=dict(log.meta),
         reference_columns=reference_columns(log),
+    )
+
+
+def _derivative_filter(name: str, t: np.ndarray, dt: float, window_s: float) -> DerivativeFilter:
+    """The derivative filter of a flight sampled every `dt` [s] (FlightLogError for ms time or too few samples)."""
+    if dt >= MAX_SAMPLE_PERIOD_S:
+        raise FlightLogError(
+            f"{name}: column 't' has a median step of {dt:g}; it must be seconds (milliseconds or microseconds "
+            "by mistake?)"
+        )
+    filt = derivative_filter(window_s, dt)
+    if t.shape[0] < filt.window + 2:
+        raise FlightLogError(f"{name}: {t.shape[0]} samples; the analysis needs at least {filt.window + 2}")
+    return filt
+
+
+def _kinematics(
+    name: str, position: np.ndarray, velocity_logged: np.ndarray | None, filt: DerivativeFilter
+) -> tuple[np.ndarray, np.ndarray]:
+    """Velocity [m/s] (the logged one when it is the rate of the positions) and acceleration [m/s^2], (T, 3) each."""
+    velocity = correlate_valid(position, filt.first)
+    if velocity_logged is not None:
+        logged = correlate_valid(velocity_logged, filt.smooth)
+        _check_velocity(name, logged, velocity)
+        velocity = logged
+    return _fill_edges(velocity, filt.half), correlate_valid(position, filt.second)
+
+
+@dataclass(frozen=True)
+class _FlightSamples:
+    """The samples of a flight that are analysed, and what was left out and why."""
+
+    index: np.ndarray
+    excluded: np.ndarray
+    exclusions: tuple[Exclusion, ...]
+    warnings: tuple[str, ...]
+
+
+def _flight_samples(
+    log: FlightLog,
+    name: str,
+    t: np.ndarray,
+    dt: float,
+    thrust: np.ndarray,
+    acceleration_all: np.ndarray,
+    height: np.ndarray,
+    holes: _Holes,
+    filt: DerivativeFilter,
+    eval_rate_hz: float,
+) -> _FlightSamples:
+    """Airborne samples chosen from the data (`select_airborne`), every `eval_rate_hz`, away from exclusions."""
+    specific_force = np.linalg.norm(acceleration_all + np.array([0.0, 0.0, GRAVITY_M_S2]), axis=1)
+    thrust_acceleration = correlate_valid((thrust / log.mass)[:, None], filt.matched_second)[:, 0]
+    floor_known = log.meta.get("height_above_ground", True) is not False
+    segmentation = select_airborne(t, dt, thrust_acceleration, specific_force, height if floor_known else None)
+    excluded = segmentation.excluded | holes.mask
+    flying = ~excluded & np.isfinite(specific_force)
+    warnings = _check_thrust(name, thrust_acceleration[flying], specific_force[flying],
+                             converter=log.meta.get("converter"), mass=log.mass)
+    exclusions = (*holes.exclusions, *segmentation.exclusions)
+    step = max(round(1.0 / (eval_rate_hz * dt)), 1)
+    candidates = np.arange(filt.window, t.shape[0] - filt.window, step)
+    near_ground = correlate_valid(excluded.astype(float)[:, None], np.ones(filt.window))[:, 0] > 0
+    index = candidates[~near_ground[candidates]]
+    if index.size < 10:
+        left_out = "; ".join(f"{e.rule} {e.seconds:.1f} s" for e in exclusions) or "nothing left out"
+        raise UnanalysableFlightError(
+            f"{name}: column 'pz': fewer than 10 airborne samples of {t[-1]:.1f} s (is the vehicle flying? {left_out})"
+        )
+    return _FlightSamples(index, excluded, exclusions, tuple(warnings))
+
+
+def _neighbour_positions(log: FlightLog, t: np.ndarray, neighbours: Sequence[FlightLog]) -> np.ndarray:
+    """The other agents' positions [m] on this flight's grid, (K, T, 3)."""
+    if not neighbours:
+        return np.zeros((0, t.shape[0], 3))
+    return np.stack(
+        [np.stack([np.interp(t, o.t - log.t[0], o.position[:, i]) for i in range(3)], 1) for o in neighbours]
     )
 
 
