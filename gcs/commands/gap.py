@@ -14,12 +14,14 @@ import argparse
 import json
 import sys
 from pathlib import Path
+from typing import Any
 
 import yaml
 
-from gcs.sim2real.diagnose import NoAnalysableFlightError, diagnose
+from gcs.flightlog import FlightLog
+from gcs.sim2real.diagnose import Diagnosis, NoAnalysableFlightError, diagnose
 from gcs.sim2real.inputs import group_flights, load_analysable
-from gcs.vehicle import load_vehicle
+from gcs.vehicle import VehicleConfig, load_vehicle
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -52,12 +54,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    if args.closed_loop and not args.vehicle:
-        print("gcs gap diagnose: --closed-loop needs --vehicle (the model to simulate)", file=sys.stderr)
-        return 2
-    if args.write_vehicle and not args.vehicle:
-        print("gcs gap diagnose: --write-vehicle needs --vehicle (the config to add the effects to)", file=sys.stderr)
-        return 2
+    needs_vehicle = (("closed_loop", "the model to simulate"), ("write_vehicle", "the config to add the effects to"))
+    for flag, needs in needs_vehicle:
+        if getattr(args, flag) and not args.vehicle:
+            print(f"gcs gap diagnose: --{flag.replace('_', '-')} needs --vehicle ({needs})", file=sys.stderr)
+            return 2
     vehicle = load_vehicle(args.vehicle) if args.vehicle else None
     fit_logs, fit_skipped = load_analysable(args.fit, "fit", mass_kg=args.mass, agents=args.agent)
     hold_logs, hold_skipped = load_analysable(args.holdout, "holdout", mass_kg=args.mass, agents=args.agent)
@@ -71,21 +72,33 @@ def run(args: argparse.Namespace) -> int:
         return _nothing_to_analyse(args, nothing)
     document = result.to_json()
     if args.closed_loop and vehicle is not None:
-        from gcs.sim2real.closed_loop import closed_loop_gap
-
-        document["closed_loop"] = closed_loop_gap(
-            [log for group in holdout for log in group],
-            vehicle,
-            result.effects_config(),
-            controller=args.controller,
-            controller_config=args.controller_config,
-        )
-        if "before" in document["closed_loop"]:
-            print(
-                f"  closed-loop position gap: {document['closed_loop']['before']:.4f} -> "
-                f"{document['closed_loop']['after']:.4f} m"
-            )
+        document["closed_loop"] = _closed_loop(args, holdout, vehicle, result)
     print(result.conclusion())
+    _print_summary(document)
+    _write_outputs(args, document, result, vehicle)
+    return 0
+
+
+def _closed_loop(
+    args: argparse.Namespace, holdout: list[list[FlightLog]], vehicle: VehicleConfig, result: Diagnosis
+) -> dict[str, Any]:
+    """The held-out flights' references flown by the simulator, nominal and fitted (`--closed-loop`)."""
+    from gcs.sim2real.closed_loop import closed_loop_gap
+
+    gap = closed_loop_gap(
+        [log for group in holdout for log in group],
+        vehicle,
+        result.effects_config(),
+        controller=args.controller,
+        controller_config=args.controller_config,
+    )
+    if "before" in gap:
+        print(f"  closed-loop position gap: {gap['before']:.4f} -> {gap['after']:.4f} m")
+    return gap
+
+
+def _print_summary(document: dict[str, Any]) -> None:
+    """The selected effects with intervals, alternatives, unobservable effects, the gap, and what was left out."""
     for entry in document["selected"]:
         values = ", ".join(f"{k}={v:.4g} [{entry['intervals'][k][0]:.4g}, {entry['intervals'][k][1]:.4g}]"
                            for k, v in entry["params"].items())
@@ -115,6 +128,12 @@ def run(args: argparse.Namespace) -> int:
             print(f"  {record['source']}: warning: {warning}")
     for entry in document["unanalysed"]:
         print(f"  not analysed ({entry['role']}): {entry['reason']}")
+
+
+def _write_outputs(
+    args: argparse.Namespace, document: dict[str, Any], result: Diagnosis, vehicle: VehicleConfig | None
+) -> None:
+    """The JSON, the HTML report and the vehicle config with the fitted effects, where asked for."""
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps(document, indent=2) + "\n")
@@ -127,7 +146,6 @@ def run(args: argparse.Namespace) -> int:
         args.write_vehicle.parent.mkdir(parents=True, exist_ok=True)
         header = f"# {vehicle.name} with the effects fitted by `gcs gap diagnose` ({result.conclusion()})\n"
         args.write_vehicle.write_text(header + yaml.safe_dump(fitted.model_dump(mode="json"), sort_keys=False))
-    return 0
 
 
 def _nothing_to_analyse(args: argparse.Namespace, nothing: NoAnalysableFlightError) -> int:
