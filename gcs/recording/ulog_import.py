@@ -71,15 +71,10 @@ def import_ulog(
         airborne_only: keep only the longest span PX4's land detector calls airborne (what the
             gap tool can analyse: on the ground the ground, not the thrust, holds the vehicle up).
     """
-    from pyulog import ULog
-
     path = Path(path)
     if not mass_kg > 0:
         raise UlogImportError(f"{path}: mass must be a positive number of kilograms, got {mass_kg!r}")
-    try:
-        ulog = ULog(str(path))
-    except Exception as error:  # pyulog raises bare exceptions for corrupt files
-        raise UlogImportError(f"{path}: not a readable ULog: {error}") from None
+    ulog = _read(path)
     topics = {(d.name, d.multi_id): d.data for d in ulog.data_list}
     notes: list[str] = []
 
@@ -94,21 +89,10 @@ def import_ulog(
         notes.append(f"vehicle_local_position: {int(np.sum(~keep))} sample(s) with a repeated timestamp skipped")
     thrust_time, thrust_normalised, thrust_source = _thrust(path, topic)
     notes.append(f"thrust from {thrust_source}")
-    window = (
-        max(t_us[0], attitude["timestamp"][0], thrust_time[0]),
-        min(t_us[-1], attitude["timestamp"][-1]),
-    )
-    keep &= (t_us >= window[0]) & (t_us <= window[1])
-    dropped = int(np.sum((t_us < window[0]) | (t_us > window[1])))
-    if dropped:
-        notes.append(f"{dropped} position sample(s) outside the span of attitude and thrust topics not written")
-    if airborne_only:
-        keep &= _airborne_span(path, topic, t_us, notes)
+    keep &= _overlap(path, topic, t_us, attitude, thrust_time, airborne_only, notes)
     t_us = t_us[keep]
     if t_us.size < 2:
         raise UlogImportError(f"{path}: vehicle_local_position, vehicle_attitude and the thrust never overlap in time")
-    t = (t_us - t_us[0]) * _MICROSECONDS
-
     position = ned_to_enu(_fields(local, ("x", "y", "z"))[keep])
     velocity = ned_to_enu(_fields(local, ("vx", "vy", "vz"))[keep])
     quaternion = quat_ned_frd_to_enu_flu(_interpolate_quaternion(attitude, t_us))
@@ -117,9 +101,6 @@ def import_ulog(
     normalised = _hold(thrust_time, thrust_normalised, t_us)
     calibration = _calibration(ulog, topic, t_us, normalised, quaternion, velocity, position, hover_thrust)
     notes.append(f"thrust calibration: {calibration['description']}")
-    thrust = normalised / calibration["hover_thrust"] * mass_kg * GRAVITY_M_S2
-
-    reference = _reference(topic, t_us, notes)
     meta: dict[str, Any] = {
         "mass": mass_kg,
         "source": str(path),
@@ -133,17 +114,52 @@ def import_ulog(
         "t0_us": int(t_us[0]),
     }
     log = FlightLog(
-        t=t,
+        t=(t_us - t_us[0]) * _MICROSECONDS,
         position=position,
         quaternion=quaternion,
-        thrust=thrust,
+        thrust=normalised / calibration["hover_thrust"] * mass_kg * GRAVITY_M_S2,
         velocity=velocity,
         body_rates=body_rates,
-        reference=reference,
+        reference=_reference(topic, t_us, notes),
         meta=meta,
         source=str(path),
     )
     return UlogImport(log=log, notes=notes)
+
+
+def _read(path: Path) -> Any:
+    """The parsed ULog (UlogImportError for a file pyulog cannot read)."""
+    from pyulog import ULog
+
+    try:
+        return ULog(str(path))
+    except Exception as error:  # pyulog raises bare exceptions for corrupt files
+        raise UlogImportError(f"{path}: not a readable ULog: {error}") from None
+
+
+def _overlap(
+    path: Path,
+    topic: Any,
+    t_us: np.ndarray,
+    attitude: dict[str, np.ndarray],
+    thrust_time: np.ndarray,
+    airborne_only: bool,
+    notes: list[str],
+) -> np.ndarray:
+    """Mask (T,) of the local-position samples at `t_us` [us] inside the span of the attitude and thrust topics
+    (and, `airborne_only`, PX4's longest airborne span); what is dropped is noted."""
+    keep = np.ones(t_us.shape, dtype=bool)
+    window = (
+        max(t_us[0], attitude["timestamp"][0], thrust_time[0]),
+        min(t_us[-1], attitude["timestamp"][-1]),
+    )
+    keep &= (t_us >= window[0]) & (t_us <= window[1])
+    dropped = int(np.sum((t_us < window[0]) | (t_us > window[1])))
+    if dropped:
+        notes.append(f"{dropped} position sample(s) outside the span of attitude and thrust topics not written")
+    if airborne_only:
+        keep &= _airborne_span(path, topic, t_us, notes)
+    return keep
 
 
 def _airborne_span(path: Path, topic: Any, t_us: np.ndarray, notes: list[str]) -> np.ndarray:
